@@ -1,0 +1,43 @@
+"""Exception and warning hierarchy of the pipeline.
+
+Every error derives from :class:`PipelineError` and also from the builtin it
+refines, so callers may catch either.  Messages name what was expected, what
+arrived, and the fix.
+"""
+
+from __future__ import annotations
+
+
+class PipelineError(Exception):
+    """Base class of every error raised by the pipeline."""
+
+
+class DimensionError(PipelineError, ValueError):
+    """Array shapes or label counts do not agree."""
+
+
+class UnknownDofError(PipelineError, KeyError):
+    """A DoF label was asked for that the FRF or model does not have."""
+
+    def __str__(self) -> str:  # KeyError quotes its message; keep it readable
+        return str(self.args[0]) if self.args else ""
+
+
+class FrequencyMismatchError(PipelineError, ValueError):
+    """Two FRFs that must share a frequency axis do not."""
+
+
+class ConfigError(PipelineError, ValueError):
+    """A study configuration is invalid; the message lists every problem."""
+
+
+class IngestError(PipelineError, ValueError):
+    """A file could not be read; the message names the file and record."""
+
+
+class SingularInterfaceError(PipelineError, ValueError):
+    """The interface matrix cannot be solved at some frequency lines."""
+
+
+class IllConditionedInterfaceWarning(UserWarning):
+    """The interface matrix is badly conditioned; results may amplify noise."""

@@ -1,0 +1,305 @@
+"""The labelled frequency response function, the pipeline's central object."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+
+from pipeline.errors import DimensionError, FrequencyMismatchError, UnknownDofError
+
+Kind = Literal["receptance", "mobility", "accelerance"]
+#: Power of (j omega) that turns a receptance into each kind.
+KIND_ORDER: Mapping[str, int] = MappingProxyType(
+    {"receptance": 0, "mobility": 1, "accelerance": 2}
+)
+#: Columns of the tidy table (the ``frf.parquet`` contract, without ``method``).
+TIDY_COLUMNS = ("frequency_hz", "output", "input", "real", "imag")
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def _check_labels(labels: Sequence[str], what: str) -> tuple[str, ...]:
+    labels = tuple(labels)
+    bad = [label for label in labels if not isinstance(label, str) or not label]
+    if bad:
+        raise DimensionError(f"{what} labels must be non-empty strings, got {bad!r}")
+    seen: set[str] = set()
+    duplicates = sorted({label for label in labels if label in seen or seen.add(label)})
+    if duplicates:
+        raise DimensionError(
+            f"duplicate {what} labels {duplicates}: every DoF label must be unique; "
+            "rename one of them (for example with a DoF mapping)"
+        )
+    return labels
+
+
+def check_frequency_axis(frequency: np.ndarray, where: str = "frequency") -> np.ndarray:
+    """Validate a frequency axis and return it as a read-only float64 array.
+
+    Parameters
+    ----------
+    frequency : array_like, shape (n_freq,)
+        Frequency lines in Hz.
+    where : str
+        Name used in the error message.
+
+    Raises
+    ------
+    DimensionError
+        If the axis is not 1-D, not finite, empty or not strictly increasing.
+    """
+    axis = np.array(frequency, dtype=np.float64)
+    if axis.ndim != 1 or axis.size == 0:
+        raise DimensionError(f"{where} must be a non-empty 1-D array, got shape {axis.shape}")
+    if not np.all(np.isfinite(axis)):
+        bad = int(np.flatnonzero(~np.isfinite(axis))[0])
+        raise DimensionError(f"{where} must be finite; line {bad} is {axis[bad]}")
+    steps = np.diff(axis)
+    if np.any(steps <= 0):
+        bad = int(np.flatnonzero(steps <= 0)[0])
+        raise DimensionError(
+            f"{where} must be strictly increasing; line {bad + 1} ({axis[bad + 1]} Hz) "
+            f"does not exceed line {bad} ({axis[bad]} Hz)"
+        )
+    return _readonly(axis)
+
+
+@dataclass(frozen=True, eq=False)
+class FRF:
+    """Frequency response functions between labelled DoFs.
+
+    Parameters
+    ----------
+    frequency : array_like, shape (n_freq,)
+        Frequency lines in Hz, finite and strictly increasing.
+    values : array_like, shape (n_freq, n_out, n_in)
+        Complex FRF values in SI units (m/N, (m/s)/N or (m/s^2)/N by ``kind``).
+    outputs, inputs : sequence of str
+        Unique DoF labels of the responses (rows) and excitations (columns).
+    kind : {"receptance", "mobility", "accelerance"}
+        Physical kind of the FRF.
+    name : str
+        Human-readable name (substructure or method).
+    coherence : array_like, shape (n_freq, n_out, n_in), optional
+        Ordinary coherence (0..1) of measured FRFs, where the data carries it.
+    metadata : mapping
+        Free-form provenance (original units, source file, ...).
+    """
+
+    frequency: np.ndarray
+    values: np.ndarray
+    outputs: tuple[str, ...]
+    inputs: tuple[str, ...]
+    kind: Kind = "receptance"
+    name: str = ""
+    coherence: np.ndarray | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        frequency = check_frequency_axis(self.frequency, f"frequency of FRF {self.name!r}")
+        values = np.array(self.values, dtype=np.complex128)
+        outputs = _check_labels(self.outputs, "output")
+        inputs = _check_labels(self.inputs, "input")
+        expected = (frequency.size, len(outputs), len(inputs))
+        if values.shape != expected:
+            raise DimensionError(
+                f"FRF {self.name!r}: values must have shape (n_freq, n_out, n_in) = "
+                f"{expected}, got {values.shape}"
+            )
+        if self.kind not in KIND_ORDER:
+            raise DimensionError(
+                f"FRF {self.name!r}: kind must be one of {sorted(KIND_ORDER)}, got {self.kind!r}"
+            )
+        object.__setattr__(self, "frequency", frequency)
+        object.__setattr__(self, "values", _readonly(values))
+        object.__setattr__(self, "outputs", outputs)
+        object.__setattr__(self, "inputs", inputs)
+        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+        if self.coherence is not None:
+            coherence = np.array(self.coherence, dtype=np.float64)
+            if coherence.shape != expected:
+                raise DimensionError(
+                    f"FRF {self.name!r}: coherence must have shape {expected}, "
+                    f"got {coherence.shape}"
+                )
+            object.__setattr__(self, "coherence", _readonly(coherence))
+
+    # ------------------------------------------------------------------ access
+    @property
+    def omega(self) -> np.ndarray:
+        """Angular frequency in rad/s, shape (n_freq,)."""
+        return 2.0 * np.pi * self.frequency
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(n_freq, n_out, n_in)``."""
+        return self.values.shape  # type: ignore[return-value]
+
+    def _positions(self, labels: Sequence[str] | None, axis: str) -> list[int]:
+        available = self.outputs if axis == "output" else self.inputs
+        if labels is None:
+            return list(range(len(available)))
+        if isinstance(labels, str):
+            labels = [labels]
+        index = {label: i for i, label in enumerate(available)}
+        missing = [label for label in labels if label not in index]
+        if missing:
+            raise UnknownDofError(
+                f"FRF {self.name!r} has no {axis} DoF {missing}; available {axis}s: "
+                f"{list(available)}"
+            )
+        return [index[label] for label in labels]
+
+    def select(
+        self, outputs: Sequence[str] | None = None, inputs: Sequence[str] | None = None
+    ) -> FRF:
+        """Sub-FRF with the given output and input labels, in the given order."""
+        rows = self._positions(outputs, "output")
+        cols = self._positions(inputs, "input")
+        coherence = None if self.coherence is None else self.coherence[:, rows][:, :, cols]
+        return replace(
+            self,
+            values=self.values[:, rows][:, :, cols],
+            outputs=tuple(self.outputs[i] for i in rows),
+            inputs=tuple(self.inputs[j] for j in cols),
+            coherence=coherence,
+        )
+
+    def component(self, output: str, input: str) -> np.ndarray:  # noqa: A002
+        """One FRF entry versus frequency, shape (n_freq,), complex."""
+        row = self._positions([output], "output")[0]
+        col = self._positions([input], "input")[0]
+        return self.values[:, row, col]
+
+    # ------------------------------------------------------------- transforms
+    def to_kind(self, kind: Kind) -> FRF:
+        """Convert between receptance, mobility and accelerance.
+
+        Multiplies by ``(j omega)**n`` with ``n`` the difference of kind orders.
+        Converting towards receptance divides by ``j omega`` and so needs every
+        line above 0 Hz.
+        """
+        if kind not in KIND_ORDER:
+            raise DimensionError(f"kind must be one of {sorted(KIND_ORDER)}, got {kind!r}")
+        power = KIND_ORDER[kind] - KIND_ORDER[self.kind]
+        if power == 0:
+            return self
+        if power < 0 and np.any(self.frequency == 0.0):
+            raise DimensionError(
+                f"FRF {self.name!r}: cannot convert {self.kind} to {kind} at 0 Hz "
+                "(division by j*omega); drop the 0 Hz line first"
+            )
+        factor = (1j * self.omega) ** power
+        return replace(self, values=self.values * factor[:, None, None], kind=kind)
+
+    def with_values(self, values: np.ndarray, *, name: str | None = None) -> FRF:
+        """Same axis and labels, new values of shape (n_freq, n_out, n_in)."""
+        return replace(self, values=values, name=self.name if name is None else name,
+                       coherence=None)
+
+    def relabel(self, mapping: Mapping[str, str]) -> FRF:
+        """Rename DoF labels; labels absent from ``mapping`` keep their name."""
+        return replace(
+            self,
+            outputs=tuple(mapping.get(label, label) for label in self.outputs),
+            inputs=tuple(mapping.get(label, label) for label in self.inputs),
+        )
+
+    def __neg__(self) -> FRF:
+        return self.with_values(-self.values)
+
+    def require_same_axis(self, other: FRF, *, rtol: float = 1e-12) -> None:
+        """Raise :class:`FrequencyMismatchError` unless ``other`` shares this axis."""
+        same = self.frequency.size == other.frequency.size and np.allclose(
+            self.frequency, other.frequency, rtol=rtol, atol=0.0
+        )
+        if not same:
+            raise FrequencyMismatchError(
+                f"FRFs {self.name!r} ({self.frequency.size} lines, "
+                f"{self.frequency[0]:g}-{self.frequency[-1]:g} Hz) and {other.name!r} "
+                f"({other.frequency.size} lines, {other.frequency[0]:g}-"
+                f"{other.frequency[-1]:g} Hz) are on different frequency axes; "
+                "resample one onto the other with FRF.resample(frequency)"
+            )
+
+    def resample(self, frequency: np.ndarray) -> FRF:
+        """Linear interpolation of real and imaginary parts onto a new axis (Hz).
+
+        The new axis must lie within the current one: no extrapolation.
+        """
+        axis = check_frequency_axis(frequency, "resample frequency")
+        if axis[0] < self.frequency[0] or axis[-1] > self.frequency[-1]:
+            raise FrequencyMismatchError(
+                f"FRF {self.name!r} covers {self.frequency[0]:g}-{self.frequency[-1]:g} Hz; "
+                f"cannot resample onto {axis[0]:g}-{axis[-1]:g} Hz without extrapolating"
+            )
+        flat = self.values.reshape(self.frequency.size, -1)
+        new = np.empty((axis.size, flat.shape[1]), dtype=np.complex128)
+        for j in range(flat.shape[1]):  # loop over entries, not frequency lines
+            new[:, j] = np.interp(axis, self.frequency, flat[:, j].real) + 1j * np.interp(
+                axis, self.frequency, flat[:, j].imag
+            )
+        return replace(self, frequency=axis, values=new.reshape((axis.size,) + self.shape[1:]),
+                       coherence=None)
+
+    # ------------------------------------------------------------ tidy tables
+    def to_frame(self) -> pd.DataFrame:
+        """Tidy table, one row per (frequency, output, input); see ``TIDY_COLUMNS``."""
+        n_f, n_o, n_i = self.shape
+        return pd.DataFrame(
+            {
+                "frequency_hz": np.repeat(self.frequency, n_o * n_i),
+                "output": np.tile(np.repeat(np.array(self.outputs, dtype=object), n_i), n_f),
+                "input": np.tile(np.array(self.inputs, dtype=object), n_f * n_o),
+                "real": self.values.real.ravel(),
+                "imag": self.values.imag.ravel(),
+            }
+        )
+
+    @classmethod
+    def from_frame(
+        cls, table: pd.DataFrame, *, kind: Kind = "receptance", name: str = "",
+        source: str = "table",
+    ) -> FRF:
+        """Build an FRF from a tidy table with the columns ``TIDY_COLUMNS``.
+
+        Every (output, input) pair must be present at every frequency line.
+        """
+        missing = [c for c in TIDY_COLUMNS if c not in table.columns]
+        if missing:
+            raise DimensionError(
+                f"{source}: missing columns {missing}; a tidy FRF table needs {list(TIDY_COLUMNS)}"
+            )
+        outputs = tuple(pd.unique(table["output"]))
+        inputs = tuple(pd.unique(table["input"]))
+        frequency = np.sort(pd.unique(table["frequency_hz"]).astype(np.float64))
+        keys = table[["frequency_hz", "output", "input"]]
+        if keys.duplicated().any():
+            first = keys[keys.duplicated()].iloc[0]
+            raise DimensionError(
+                f"{source}: duplicate row for frequency {first['frequency_hz']} Hz, "
+                f"output {first['output']!r}, input {first['input']!r}"
+            )
+        expected = frequency.size * len(outputs) * len(inputs)
+        if len(table) != expected:
+            raise DimensionError(
+                f"{source}: {len(table)} rows, expected {expected} = {frequency.size} lines x "
+                f"{len(outputs)} outputs x {len(inputs)} inputs; some (output, input, "
+                "frequency) combinations are missing"
+            )
+        order = table.assign(
+            _f=np.searchsorted(frequency, table["frequency_hz"].to_numpy(np.float64)),
+            _o=table["output"].map({k: i for i, k in enumerate(outputs)}),
+            _i=table["input"].map({k: i for i, k in enumerate(inputs)}),
+        ).sort_values(["_f", "_o", "_i"])
+        values = (order["real"].to_numpy(np.float64) + 1j * order["imag"].to_numpy(np.float64))
+        return cls(frequency, values.reshape(frequency.size, len(outputs), len(inputs)),
+                   outputs, inputs, kind=kind, name=name)
