@@ -1,1 +1,18 @@
-"""Pipeline package."""
+"""GRCFBS pipeline: couple measured and analytic subsystem FRFs and validate the result.
+
+The public API is small: :class:`FRF`, :func:`couple`, :func:`decouple` and
+:class:`Bushing`; studies run from a TOML config with :func:`pipeline.study.run_study`
+or the ``grcfbs`` command.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from pipeline.coupling import Bushing, couple, decouple
+from pipeline.frf import FRF
+
+try:
+    __version__ = version("grcfbs-pipeline")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0+unknown"
+
+__all__ = ["FRF", "Bushing", "__version__", "couple", "decouple"]

@@ -1,0 +1,1 @@
+"""Shipped example inputs: study configs and parameter sets (installed as ``pipeline.data``)."""

@@ -1,0 +1,76 @@
+"""The ``grcfbs`` command."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from importlib.resources import files
+from pathlib import Path
+
+from pipeline import __version__
+from pipeline.errors import PipelineError
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+
+
+def default_config() -> Path:
+    """The built-in paper study, ``data/half_car.toml``."""
+    return Path(str(files("pipeline.data").joinpath("half_car.toml")))
+
+
+def _run(args: argparse.Namespace) -> int:
+    from pipeline.config import load_config
+    from pipeline.study import prepare, run, write_outputs
+
+    config = load_config(args.config or default_config())
+    plan = prepare(config)
+    out_dir = Path(args.out) if args.out else Path("reports") / config.study.name
+    from pipeline.study import existing_outputs
+    if existing_outputs(out_dir) and not args.overwrite:
+        raise PipelineError(f"{out_dir} already holds a run; pass --overwrite or choose "
+                            "another --out")
+    logging.info("running study %r (%s)", config.study.name, config.source)
+    result = run(plan)
+    written = write_outputs(result, out_dir, overwrite=args.overwrite)
+    for path in written:
+        print(path)
+    worst = {name: f"{err.max():.2e}" for name, err in result.errors.items()}
+    print(f"max relative error vs direct: {worst}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser of the ``grcfbs`` command."""
+    parser = argparse.ArgumentParser(
+        prog="grcfbs", description="Frequency-based substructuring of measured and analytic "
+        "subsystem FRFs (LM-FBS, Jetmundsen), validated against exact solutions.")
+    parser.add_argument("--version", action="version", version=f"grcfbs {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    commands = parser.add_subparsers(dest="command", required=True)
+    run_parser = commands.add_parser("run", help="run a study config (default: the paper's "
+                                     "half-car study)")
+    run_parser.add_argument("config", nargs="?", help="study TOML (default: built-in "
+                            "data/half_car.toml)")
+    run_parser.add_argument("--out", help="output folder (default: reports/<study name>/)")
+    run_parser.add_argument("--overwrite", action="store_true",
+                            help="replace the outputs of a previous run in the folder")
+    run_parser.set_defaults(handler=_run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code (0 ok, 2 bad input)."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.handler(args)
+    except PipelineError as err:
+        print(f"grcfbs: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

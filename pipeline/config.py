@@ -1,0 +1,221 @@
+"""Study configuration: TOML -> frozen dataclasses, validated as a whole.
+
+Every section is a frozen dataclass; :func:`parse` walks the dataclass fields and
+their type hints, so adding a key means adding a field.  All problems of a file
+are collected and raised together as one :class:`ConfigError`, each with its key
+path (``coupling.methods[2]``), what was expected and what arrived.
+"""
+
+from __future__ import annotations
+
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pipeline.errors import ConfigError
+
+CouplingMethod = Literal["lm-fbs", "jetmundsen"]
+ReferenceMethod = Literal["direct", "determinant", "modal-complex", "modal-real"]
+ModelName = Literal["half-car-body", "half-car-suspension", "half-car-front-suspension",
+                    "half-car-rear-suspension", "half-car"]
+
+
+def _doc(text: str, default: Any = MISSING) -> Any:
+    if default is MISSING:
+        return field(metadata={"doc": text})
+    if isinstance(default, list | dict):
+        return field(default_factory=lambda: type(default)(default), metadata={"doc": text})
+    return field(default=default, metadata={"doc": text})
+
+
+@dataclass(frozen=True)
+class StudySection:
+    """``[study]``: what the study is called and which parameter set it uses."""
+
+    name: str = _doc("study name; also the default output folder reports/<name>/")
+    parameters: str = _doc("parameter set: a name from data/parameters/ or a TOML path")
+    title: str = _doc("title shown in the report", "")
+    overrides: dict[str, float] = _doc("parameter values replacing the set's", {})
+
+
+@dataclass(frozen=True)
+class FrequencySection:
+    """``[frequency]``: a linearly spaced axis."""
+
+    start_hz: float = _doc("first line in Hz (> 0 for free-free substructures)")
+    stop_hz: float = _doc("last line in Hz")
+    lines: int = _doc("number of lines")
+
+
+@dataclass(frozen=True)
+class Substructure:
+    """``[[substructures]]``: one subsystem of the assembly."""
+
+    name: str = _doc("substructure name")
+    model: ModelName = _doc("analytic module")
+    rename: dict[str, str] = _doc("DoF label mapping, module label -> study label", {})
+
+
+@dataclass(frozen=True)
+class Compliance:
+    """``[[coupling.compliance]]``: a bushing on one interface pair."""
+
+    pair: tuple[str, str] = _doc("the interface pair [dof_a, dof_b]")
+    stiffness: float = _doc("K in N/m")
+    damping: float = _doc("C in N s/m", 0.0)
+    mass: float = _doc("M in kg", 0.0)
+
+
+@dataclass(frozen=True)
+class CouplingSection:
+    """``[coupling]``: interfaces and methods."""
+
+    interfaces: tuple[tuple[str, str], ...] = _doc("pairs [dof_a, dof_b] made compatible")
+    methods: tuple[CouplingMethod, ...] = _doc("coupling methods", ("lm-fbs", "jetmundsen"))
+    remove_dummy_mass: bool = _doc("decouple the dummy mass m_d at the interface", True)
+    compliance: tuple[Compliance, ...] = _doc("flexible interface pairs", ())
+
+
+@dataclass(frozen=True)
+class ReferenceSection:
+    """``[reference]``: the directly assembled truth and exact/modal solutions."""
+
+    model: ModelName = _doc("analytic model of the whole assembly")
+    methods: tuple[ReferenceMethod, ...] = _doc(
+        "reference methods", ("direct", "determinant", "modal-complex", "modal-real"))
+    modal_modes: int = _doc("modes kept in modal superposition (0 = all)", 0)
+
+
+@dataclass(frozen=True)
+class ReportSection:
+    """``[report]``: what the HTML report plots."""
+
+    components: tuple[tuple[str, str], ...] = _doc("(output, input) pairs to plot")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """A whole study file."""
+
+    study: StudySection = _doc("study name and parameter set")
+    frequency: FrequencySection = _doc("frequency axis")
+    substructures: tuple[Substructure, ...] = _doc("subsystems")
+    coupling: CouplingSection = _doc("interfaces and coupling methods")
+    reference: ReferenceSection = _doc("exact references")
+    report: ReportSection = _doc("report contents")
+    source: Path = field(default=Path("."), metadata={"internal": True})
+
+    def resolve(self, path: str) -> Path:
+        """A path from the config, relative to the config file's folder."""
+        candidate = Path(path)
+        return candidate if candidate.is_absolute() else self.source.parent / candidate
+
+
+def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+    """Convert ``data`` to ``cls`` (a dataclass or type hint), appending problems."""
+    if is_dataclass(cls):
+        return _parse_dataclass(cls, data, path, problems)
+    origin, args = typing.get_origin(cls), typing.get_args(cls)
+    if origin is Literal:
+        if data not in args:
+            problems.append(f"{path}: expected one of {list(args)}, got {data!r}")
+        return data
+    if origin is tuple:
+        if not isinstance(data, list):
+            problems.append(f"{path}: expected an array, got {type(data).__name__} {data!r}")
+            return ()
+        if args[-1] is Ellipsis:
+            return tuple(parse(args[0], item, f"{path}[{i}]", problems)
+                         for i, item in enumerate(data))
+        if len(data) != len(args):
+            problems.append(f"{path}: expected {len(args)} items, got {len(data)}: {data!r}")
+            return ()
+        return tuple(parse(a, item, f"{path}[{i}]", problems)
+                     for i, (a, item) in enumerate(zip(args, data)))
+    if origin is dict:
+        if not isinstance(data, dict):
+            problems.append(f"{path}: expected a table, got {data!r}")
+            return {}
+        return {key: parse(args[1], value, f"{path}.{key}", problems)
+                for key, value in data.items()}
+    if origin in (typing.Union, types.UnionType):
+        if data is None and type(None) in args:
+            return None
+        return parse(next(a for a in args if a is not type(None)), data, path, problems)
+    return _parse_scalar(cls, data, path, problems)
+
+
+def _parse_scalar(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+    accepted = {float: (int, float), int: (int,), str: (str,), bool: (bool,)}[cls]
+    if isinstance(data, bool) and cls is not bool or not isinstance(data, accepted):
+        problems.append(f"{path}: expected {cls.__name__}, got {type(data).__name__} {data!r}")
+        return cls()
+    return cls(data)
+
+
+def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+    if not isinstance(data, dict):
+        problems.append(f"{path or 'config'}: expected a table, got {data!r}")
+        return None
+    hints = typing.get_type_hints(cls)
+    public = [f for f in fields(cls) if not f.metadata.get("internal")]
+    names = {f.name for f in public}
+    prefix = f"{path}." if path else ""
+    for key in data:
+        if key not in names:
+            problems.append(f"{prefix}{key}: unknown key; allowed keys here: {sorted(names)}")
+    before = len(problems)
+    values = {}
+    for f in public:
+        if f.name in data:
+            values[f.name] = parse(hints[f.name], data[f.name], prefix + f.name, problems)
+        elif f.default is MISSING and f.default_factory is MISSING:
+            problems.append(f"{prefix}{f.name}: missing required key ({f.metadata['doc']})")
+    if len(problems) > before:
+        return None
+    return cls(**values)
+
+
+def load_config(path: Path | str) -> StudyConfig:
+    """Read and validate a study config.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable file, TOML syntax error, or every schema problem found.
+    """
+    path = Path(path)
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read the study config: {err.strerror}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    problems: list[str] = []
+    config = parse(StudyConfig, document, "", problems)
+    if problems:
+        raise ConfigError(f"{path}: invalid study config:\n  " + "\n  ".join(problems))
+    return typing.cast(StudyConfig, _with_source(config, path))
+
+
+def _with_source(config: StudyConfig, path: Path) -> StudyConfig:
+    object.__setattr__(config, "source", path.resolve())
+    return config
+
+
+def describe(config: StudyConfig) -> Mapping[str, Any]:
+    """The config as plain data (for provenance in reports and summaries)."""
+    def plain(value: Any) -> Any:
+        if is_dataclass(value):
+            return {f.name: plain(getattr(value, f.name)) for f in fields(value)
+                    if not f.metadata.get("internal")}
+        if isinstance(value, tuple | list):
+            return [plain(v) for v in value]
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        return value
+    return plain(config)

@@ -1,0 +1,327 @@
+"""Run a study from its config: build -> couple -> reference -> compare -> report.
+
+:func:`prepare` checks everything that can be checked before any computation
+(parameters, DoF labels, interfaces, frequency axis) and raises one
+:class:`ConfigError` listing every problem; :func:`run` computes; :func:`write_outputs`
+writes ``report.html``, ``frf.parquet`` and ``summary.json`` all-or-nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline import reference
+from pipeline.compare import peaks, relative_error
+from pipeline.config import StudyConfig, describe
+from pipeline.coupling import Bushing, couple, decouple, point_masses
+from pipeline.errors import ConfigError
+from pipeline.frf import FRF
+from pipeline.io.atomic import atomic_write, atomic_write_bytes
+from pipeline.models.half_car import MODULES, HalfCarParameters
+from pipeline.models.lumped import LumpedModel
+
+#: DoFs of each analytic module that carry the dummy mass m_d.
+DUMMY_MASS_DOFS = {
+    "half-car-suspension": ("u1b", "u2b"),
+    "half-car-front-suspension": ("u1b",),
+    "half-car-rear-suspension": ("u2b",),
+}
+OUTPUT_FILES = ("report.html", "frf.parquet", "summary.json")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A validated study, ready to run."""
+
+    config: StudyConfig
+    parameters: HalfCarParameters
+    parameter_file: Path
+    frequency: np.ndarray
+    substructures: tuple[LumpedModel, ...]
+    truth: LumpedModel
+    dummy_mass_dofs: tuple[str, ...]
+
+
+@dataclass
+class StudyResult:
+    """Everything a study computed; the writers and the report read it."""
+
+    plan: Plan
+    coupled: dict[str, FRF]
+    references: dict[str, FRF]
+    errors: dict[str, np.ndarray]
+    modes: reference.Modes
+    dummy_mass_error: dict[str, float] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def methods(self) -> dict[str, FRF]:
+        """Coupled and reference FRFs by method name."""
+        return {**self.coupled, **self.references}
+
+
+@contextmanager
+def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
+    start = time.perf_counter()
+    yield
+    timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - start
+
+
+# ------------------------------------------------------------------ prepare
+def _parameter_file(config: StudyConfig) -> Path:
+    name = config.study.parameters
+    if Path(name).suffix:
+        return config.resolve(name)
+    return config.resolve(f"parameters/{name}.toml")
+
+
+def _build_model(name: str, parameters: HalfCarParameters, rename: Mapping[str, str],
+                 label: str, problems: list[str]) -> LumpedModel | None:
+    model = MODULES[name](parameters)
+    unknown = sorted(set(rename) - set(model.dofs))
+    if unknown:
+        problems.append(f"{label}.rename: module {name!r} has no DoF {unknown}; "
+                        f"its DoFs are {list(model.dofs)}")
+        return None
+    return LumpedModel(tuple(rename.get(d, d) for d in model.dofs), model.mass,
+                       model.damping, model.stiffness, name=label)
+
+
+def _check_frequency(config: StudyConfig, models: list[LumpedModel], problems: list[str]
+                     ) -> np.ndarray:
+    axis = config.frequency
+    if axis.lines < 2 or not 0 <= axis.start_hz < axis.stop_hz:
+        problems.append(f"frequency: need 0 <= start_hz < stop_hz and lines >= 2, got "
+                        f"start_hz={axis.start_hz}, stop_hz={axis.stop_hz}, lines={axis.lines}")
+        return np.empty(0)
+    if axis.start_hz == 0:
+        for model in models:
+            if np.linalg.matrix_rank(model.stiffness) < len(model.dofs):
+                problems.append(
+                    f"frequency.start_hz: 0 Hz is not allowed because substructure "
+                    f"{model.name!r} is free-free (its stiffness matrix is singular: rigid-body "
+                    "modes), so its receptance is infinite at 0 Hz; start above 0, e.g. 0.05")
+    return np.linspace(axis.start_hz, axis.stop_hz, axis.lines)
+
+
+def _check_labels(config: StudyConfig, models: list[LumpedModel], truth: LumpedModel,
+                  problems: list[str]) -> None:
+    owner: dict[str, str] = {}
+    for model in models:
+        for dof in model.dofs:
+            if dof in owner:
+                problems.append(f"substructures: DoF {dof!r} is in both {owner[dof]!r} and "
+                                f"{model.name!r}; labels must be disjoint: rename one with "
+                                "[substructures.rename]")
+            owner.setdefault(dof, model.name)
+    for i, pair in enumerate(config.coupling.interfaces):
+        for dof in pair:
+            if dof not in owner:
+                problems.append(f"coupling.interfaces[{i}]: unknown DoF {dof!r}; "
+                                f"substructure DoFs are {sorted(owner)}")
+    pairs = set(config.coupling.interfaces)
+    for i, bushing in enumerate(config.coupling.compliance):
+        if bushing.pair not in pairs:
+            problems.append(f"coupling.compliance[{i}].pair: {list(bushing.pair)} is not one "
+                            "of coupling.interfaces")
+    for i, (out, inp) in enumerate(config.report.components):
+        for dof in (out, inp):
+            if dof not in truth.dofs:
+                problems.append(f"report.components[{i}]: unknown DoF {dof!r}; the "
+                                f"reference model's DoFs are {list(truth.dofs)}")
+
+
+def prepare(config: StudyConfig) -> Plan:
+    """Validate a parsed config against the models it names.
+
+    Raises
+    ------
+    ConfigError
+        Listing every problem: parameter set, DoF labels, interfaces, axis.
+    """
+    problems: list[str] = []
+    parameter_file = _parameter_file(config)
+    try:
+        parameters = HalfCarParameters.from_toml(parameter_file,
+                                                 overrides=config.study.overrides)
+    except ConfigError as err:
+        raise ConfigError(f"{config.source}: study.parameters: {err}") from err
+    models = [_build_model(s.model, parameters, s.rename, s.name, problems)
+              for s in config.substructures]
+    truth = MODULES[config.reference.model](parameters.with_dummy_mass(0.0))
+    built = [m for m in models if m is not None]
+    frequency = _check_frequency(config, built, problems)
+    _check_labels(config, built, truth, problems)
+    if config.reference.modal_modes < 0 or config.reference.modal_modes > len(truth.dofs):
+        problems.append(f"reference.modal_modes: must be 0 (all) .. {len(truth.dofs)}, "
+                        f"got {config.reference.modal_modes}")
+    if problems:
+        raise ConfigError(f"{config.source}: invalid study:\n  " + "\n  ".join(problems))
+    dummy = tuple(s.rename.get(dof, dof) for s in config.substructures
+                  for dof in DUMMY_MASS_DOFS.get(s.model, ()))
+    return Plan(config, parameters, parameter_file, frequency, tuple(built), truth, dummy)
+
+
+# ---------------------------------------------------------------------- run
+def _remove_dummy_mass(frf: FRF, plan: Plan) -> FRF:
+    """Decouple the point masses m_d at the retained labels of their interface DoFs."""
+    retained = {b: a for a, b in plan.config.coupling.interfaces}
+    retained.update({a: a for a, _ in plan.config.coupling.interfaces})
+    sites = [retained.get(dof, dof) for dof in plan.dummy_mass_dofs]
+    masses = point_masses(frf.frequency, {f"dummy@{s}": plan.parameters.m_d for s in sites},
+                          name="dummy masses")
+    return decouple(frf, masses, [(s, f"dummy@{s}") for s in sites])
+
+
+def run(plan: Plan) -> StudyResult:
+    """Compute every coupled and reference FRF and their errors against ``direct``."""
+    config, frequency, timings = plan.config, plan.frequency, {}
+    dofs = plan.truth.dofs
+    with _timed(timings, "build"):
+        frfs = [model.frf(frequency) for model in plan.substructures]
+    compliance = {b.pair: Bushing(b.stiffness, b.damping, b.mass)
+                  for b in config.coupling.compliance}
+    coupled, dummy_error = {}, {}
+    has_dummy = plan.parameters.m_d > 0 and bool(plan.dummy_mass_dofs)
+    with _timed(timings, "reference"):
+        references = {"direct": reference.direct(plan.truth, frequency)}
+        n_modes = config.reference.modal_modes or None
+        for method in config.reference.methods:
+            if method == "direct":
+                continue
+            options = {"n_modes": n_modes} if method.startswith("modal") else {}
+            references[method] = reference.SOLVERS[method](plan.truth, frequency, **options)
+        modes = reference.modes(plan.truth)
+    exact = references["direct"]
+    with _timed(timings, "couple"):
+        for method in config.coupling.methods:
+            result = couple(frfs, config.coupling.interfaces, method=method,
+                            interface_compliance=compliance or None).select(dofs, dofs)
+            if has_dummy and config.coupling.remove_dummy_mass:
+                dummy_error[method] = float(relative_error(result, exact).max())
+                result = _remove_dummy_mass(result, plan)
+            coupled[method] = FRF(frequency, result.values, dofs, dofs, name=method,
+                                  metadata=result.metadata)
+    with _timed(timings, "compare"):
+        errors = {name: relative_error(frf, exact)
+                  for name, frf in {**coupled, **references}.items()}
+    return StudyResult(plan, coupled, references, errors, modes, dummy_error, timings)
+
+
+# ------------------------------------------------------------------- output
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the packages the results depend on."""
+    found = {"python": platform.python_version()}
+    for package in ("grcfbs-pipeline", "numpy", "scipy", "pandas", "pyarrow", "matplotlib",
+                    "pyuff"):
+        try:
+            found[package] = version(package)
+        except PackageNotFoundError:
+            found[package] = "not installed"
+    return found
+
+
+def frf_table(result: StudyResult) -> pd.DataFrame:
+    """The ``frf.parquet`` table: one row per (method, frequency, output, input)."""
+    tables = [frf.to_frame().assign(method=name) for name, frf in result.methods.items()]
+    table = pd.concat(tables, ignore_index=True)
+    return table[["method", "frequency_hz", "output", "input", "real", "imag"]]
+
+
+def component_peaks(result: StudyResult) -> dict[str, dict[str, list[float]]]:
+    """Peak and anti-resonance frequencies (Hz) of the exact FRF per plotted component."""
+    exact = result.references["direct"]
+    found = {}
+    for out, inp in result.plan.config.report.components:
+        peak_hz, dip_hz = peaks(exact.frequency, exact.component(out, inp))
+        found[f"H({out},{inp})"] = {"peaks_hz": peak_hz.round(4).tolist(),
+                                    "anti_resonances_hz": dip_hz.round(4).tolist()}
+    return found
+
+
+def summary(result: StudyResult) -> dict[str, Any]:
+    """The ``summary.json`` document."""
+    plan = result.plan
+    condition = {name: float(np.max(frf.metadata["interface_condition_number"]))
+                 for name, frf in result.coupled.items()}
+    document: dict[str, Any] = {
+        "study": plan.config.study.name,
+        "natural_frequencies_hz": result.modes.undamped_hz.round(6).tolist(),
+        "damped_natural_frequencies_hz": result.modes.damped_hz.round(6).tolist(),
+        "damping_ratios": result.modes.damping_ratio.round(6).tolist(),
+        "max_relative_error": {name: float(err.max()) for name, err in result.errors.items()},
+        "max_interface_condition_number": condition,
+        "peaks": component_peaks(result),
+        "parameters": {name: value for name, value, _, _ in plan.parameters.table()},
+        "timings_s": {stage: round(t, 4) for stage, t in result.timings.items()},
+        "versions": versions(),
+        "inputs": {str(path): _sha256(path) for path in (plan.config.source,
+                                                         plan.parameter_file)},
+        "config": describe(plan.config),
+    }
+    if result.dummy_mass_error:
+        document["dummy_mass"] = {
+            "m_d_kg": plan.parameters.m_d,
+            "max_relative_error_before_removal": result.dummy_mass_error,
+            "max_relative_error_after_removal": {
+                name: float(result.errors[name].max()) for name in result.dummy_mass_error},
+        }
+    return document
+
+
+def existing_outputs(out_dir: Path) -> list[Path]:
+    """Output files of a previous run in ``out_dir``."""
+    return [Path(out_dir) / name for name in OUTPUT_FILES if (Path(out_dir) / name).exists()]
+
+
+def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False
+                  ) -> list[Path]:
+    """Write report, Parquet table and summary into ``out_dir``, all or nothing.
+
+    Every file is rendered before any is moved into place, so a failure leaves
+    the folder as it was.
+    """
+    from pipeline.report.validation import build_report  # matplotlib only when writing
+
+    out_dir = Path(out_dir)
+    if not overwrite and existing_outputs(out_dir):
+        raise ConfigError(f"{out_dir} already holds {[p.name for p in existing_outputs(out_dir)]}"
+                          "; pass --overwrite (overwrite=True) or choose another --out")
+    timings = result.timings
+    with _timed(timings, "report"):
+        report_html = build_report(result).render().encode("utf-8")
+    table = frf_table(result)
+    document = summary(result)
+    with _timed(timings, "write"):
+        out_dir.mkdir(parents=True, exist_ok=True)
+        staged = out_dir / ".staging"
+        staged.mkdir(exist_ok=True)
+        try:
+            atomic_write_bytes(staged / "report.html", report_html)
+            atomic_write(staged / "frf.parquet", lambda p: table.to_parquet(p, index=False))
+            document["timings_s"] = {s: round(t, 4) for s, t in timings.items()}
+            atomic_write_bytes(staged / "summary.json",
+                               json.dumps(document, indent=2).encode("utf-8"))
+            for name in OUTPUT_FILES:
+                (staged / name).replace(out_dir / name)
+        finally:
+            for leftover in staged.iterdir():
+                leftover.unlink()
+            staged.rmdir()
+    return [out_dir / name for name in OUTPUT_FILES]
