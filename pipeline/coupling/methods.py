@@ -128,23 +128,58 @@ def _chunk_lines(n_lines: int, n_out: int, n_in: int, k: int, budget_mb: float) 
     return int(max(1, min(n_lines, budget_mb * 1e6 // per_line)))
 
 
-def _coupled(assembly: Assembly, outputs: tuple[str, ...], inputs: tuple[str, ...], *,
-             transpose_rows: bool, memory_budget_mb: float) -> FRF:
-    blocks = [frf.values for frf in assembly.frfs]
-    frequency = assembly.frfs[0].frequency
+def coupled_values(
+    assembly: Assembly, blocks: Sequence[np.ndarray], outputs: Sequence[str],
+    inputs: Sequence[str], *, transpose_rows: bool = False,
+    memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Array-level coupling of ``assembly`` with substituted substructure values.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        Labels, interface pairs and bushings (its FRFs give the labels only).
+    blocks : sequence of ndarray, each shape (..., n_freq, n_out_s, n_in_s)
+        Values of each substructure, in the order of ``assembly.frfs``; leading
+        batch axes (e.g. Monte Carlo trials) are coupled independently.
+    outputs, inputs : sequence of str
+        Requested DoFs.
+    transpose_rows : bool
+        Use ``(Y B^T)^T`` in place of the measured rows ``B Y`` (eq. 10 as printed).
+    memory_budget_mb : float
+        Bound on the working arrays per frequency chunk, in MB.
+
+    Returns
+    -------
+    values : ndarray, shape (..., n_freq, n_outputs, n_inputs)
+    condition : ndarray, shape (..., n_freq)
+        Condition number of the interface matrix at each line.
+    """
     rows, cols = assembly.dofs(outputs, "output"), assembly.dofs(inputs, "input")
     con_rows, con_cols = assembly.constraints("output"), assembly.constraints("input")
-    # eq. 10 as printed: the row block is (Y B^T)^T, read at the input DoFs
     input_rows = assembly.dofs(inputs, "output") if transpose_rows else None
     bushing = assembly.bushing_receptance()
-    values = np.empty((frequency.size, len(outputs), len(inputs)), dtype=np.complex128)
-    condition = np.empty(frequency.size)
-    step = _chunk_lines(frequency.size, len(outputs), len(inputs), len(assembly.pairs),
+    batch = blocks[0].shape[:-2]
+    n_lines = batch[-1]
+    values = np.empty(batch + (len(outputs), len(inputs)), dtype=np.complex128)
+    condition = np.empty(batch)
+    batch_size = int(np.prod(batch[:-1], dtype=np.int64))
+    step = _chunk_lines(n_lines, len(outputs) * batch_size, len(inputs), len(assembly.pairs),
                         memory_budget_mb)
-    for start in range(0, frequency.size, step):
-        lines = slice(start, min(start + step, frequency.size))
-        condition[lines] = _update_chunk(blocks, rows, cols, con_rows, con_cols, input_rows,
-                                         bushing, lines, values[lines])
+    for start in range(0, n_lines, step):
+        lines = slice(start, min(start + step, n_lines))
+        condition[..., lines] = _update_chunk(blocks, rows, cols, con_rows, con_cols,
+                                              input_rows, bushing, lines,
+                                              values[..., lines, :, :])
+    return values, condition
+
+
+def _coupled(assembly: Assembly, outputs: tuple[str, ...], inputs: tuple[str, ...], *,
+             transpose_rows: bool, memory_budget_mb: float) -> FRF:
+    frequency = assembly.frfs[0].frequency
+    values, condition = coupled_values(assembly, [frf.values for frf in assembly.frfs],
+                                       outputs, inputs, transpose_rows=transpose_rows,
+                                       memory_budget_mb=memory_budget_mb)
     _check_condition(condition, frequency, assembly.pairs)
     return FRF(frequency, values, outputs, inputs, name="+".join(f.name for f in assembly.frfs),
                metadata={"interface_condition_number": condition})
@@ -157,7 +192,7 @@ def _update_chunk(blocks: list[np.ndarray], rows: SignedSelection, cols: SignedS
     """Write ``Y_oi - U G^-1 V`` for one chunk of lines into ``out``; return cond(G)."""
     interface = gather(blocks, con_rows, con_cols, lines)
     if bushing is not None:
-        interface[..., np.arange(con_rows.size), np.arange(con_rows.size)] += bushing[lines]
+        interface[..., np.arange(con_rows.size), np.arange(con_rows.size)] += bushing[lines, :]
     column_block = gather(blocks, rows, con_cols, lines)
     if input_rows is None:
         row_block = gather(blocks, con_rows, cols, lines)
@@ -165,8 +200,12 @@ def _update_chunk(blocks: list[np.ndarray], rows: SignedSelection, cols: SignedS
         row_block = np.swapaxes(gather(blocks, input_rows, con_cols, lines), -1, -2)
     condition = condition_number(interface)
     gather(blocks, rows, cols, lines, out=out)
-    if np.all(condition < SINGULAR):
+    solvable = condition < SINGULAR
+    if np.all(solvable):
         out -= column_block @ np.linalg.solve(interface, row_block)
+    else:  # leave the unsolvable lines uncoupled; the caller reports them
+        out[solvable] -= column_block[solvable] @ np.linalg.solve(interface[solvable],
+                                                                   row_block[solvable])
     return condition
 
 
