@@ -1,24 +1,80 @@
 """Array kernels of frequency-based substructuring (no labels, no validation).
 
-Substructures are kept as separate blocks ``Y_s`` of shape (n_lines, n_out_s, n_in_s);
-the block-diagonal matrix of all substructures is never formed.  A *signed
-selection* is a pair of index arrays per side of a constraint: every row (or
-column) of a gathered matrix is ``sum(sign * Y[label])`` over at most two terms,
-which expresses plain DoFs (one term, sign +1) and compatibility constraints
-``u_a - u_b`` (two terms, +1 and -1) alike.  So ``B Y B^T``, ``Y B^T``, ``B Y``
-and the uncoupled ``Y`` restricted to the requested outputs and inputs are all
-one operation, :func:`gather`, that touches only the entries it needs.
+Substructures are kept as separate blocks ``Y_s`` of shape (P, n_out_s, n_in_s),
+``P`` being one flat batch axis (frequency lines, or Monte Carlo trials x lines);
+the block-diagonal matrix of all substructures is never formed.  Coupling is the
+rank-k update (k = number of interface constraints)
+
+    H = Y_oi - U G^-1 V,   G = B Y B^T + Y_bush,   U = Y_o B^T,   V = B Y_i,
+
+where ``G`` is the sum of the substructures' interface blocks (Jetmundsen's
+H_cc^A + H_cc^B), ``U`` and ``V`` are signed columns and rows of the blocks at the
+interface, and ``Y_oi`` is the uncoupled receptance restricted to the requested
+outputs and inputs (zero between substructures).
+
+A *signed selection* describes rows (or columns) as ``sum(sign * Y[label])`` over
+at most a few terms, which expresses plain DoFs (one term, sign +1) and
+compatibility constraints ``u_a - u_b`` (two terms, +1 and -1) alike.  It is
+split once into :class:`Part` objects, one per substructure, term and sign, whose
+positions are basic slices wherever the DoFs are evenly spaced, so that the
+blocks are read through views and the output is written through views; only
+irregular selections fall back to fancy indexing.
+
+:func:`couple_batch` evaluates the update over a range of the batch axis in
+cache-sized pieces: per piece it gathers the small arrays ``G``, ``U``, ``V``
+(size k per row or column), solves, writes ``-U (G^-1 V)`` into the output once
+and adds the blocks of ``Y_oi`` in place.  No array of the output's size is
+allocated besides the output.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+#: Interface condition number from which a line is treated as singular.
+SINGULAR = 1.0 / np.finfo(np.float64).eps
+#: Target size of the working arrays of one piece (bytes): small enough to stay in
+#: cache between the passes over a piece, large enough to amortise numpy's
+#: per-call overhead (tuned with benchmarks/run.py).
+PIECE_BYTES = 8 * 2**20
+#: Rank updates with at most this many multiply-adds per line use elementwise
+#: arithmetic instead of one BLAS call per line (whose overhead dominates there).
+SMALL_UPDATE = 128
+#: A selection of one block is split into at most this many contiguous runs
+#: before it falls back to fancy indexing.
+MAX_RUNS = 8
+_ITEM = np.dtype(np.complex128).itemsize
+
+Index = slice | np.ndarray
+
 
 @dataclass(frozen=True)
+class Part:
+    """The DoFs of one selection that are one term of one substructure, one sign.
+
+    Attributes
+    ----------
+    block : int
+        Substructure index.
+    target : slice or ndarray of int
+        Positions among the selected rows (or columns).
+    local : slice or ndarray of int
+        Positions inside the substructure block, same length as ``target``.
+    sign : float
+        +1 or -1.
+    """
+
+    block: int
+    target: Index
+    local: Index
+    sign: float
+
+
+@dataclass(frozen=True, eq=False)
 class SignedSelection:
     """Rows or columns as signed sums of substructure DoFs.
 
@@ -53,66 +109,299 @@ class SignedSelection:
                 block[term, column], local[term, column], sign[term, column] = b, i, s
         return cls(block, local, sign)
 
+    @cached_property
+    def parts(self) -> tuple[Part, ...]:
+        """The selection split by substructure, term and sign, as slices where possible."""
+        found = []
+        for term in range(self.block.shape[0]):
+            for b in np.unique(self.block[term][self.block[term] >= 0]):
+                for s in np.unique(self.sign[term][self.block[term] == b]):
+                    target = np.flatnonzero((self.block[term] == b) & (self.sign[term] == s))
+                    found += [Part(int(b), t, i, float(s))
+                              for t, i in _runs(target, self.local[term, target])]
+        return tuple(found)
 
-def gather(
-    blocks: Sequence[np.ndarray], rows: SignedSelection, cols: SignedSelection,
-    lines: slice = slice(None), out: np.ndarray | None = None,
-) -> np.ndarray:
+
+def _as_slice(index: np.ndarray) -> Index:
+    """An evenly spaced increasing index array as a slice, otherwise unchanged."""
+    if index.size == 1:
+        return slice(int(index[0]), int(index[0]) + 1)
+    step = int(index[1] - index[0])
+    if step > 0 and np.all(np.diff(index) == step):
+        return slice(int(index[0]), int(index[-1]) + 1, step)
+    return index
+
+
+def _runs(target: np.ndarray, local: np.ndarray) -> list[tuple[Index, Index]]:
+    """Split matching position arrays into a few pieces that are both slices."""
+    whole = (_as_slice(target), _as_slice(local))
+    if all(isinstance(i, slice) for i in whole):
+        return [whole]
+    breaks = np.flatnonzero((np.diff(target) != 1) | (np.diff(local) != 1)) + 1
+    if breaks.size >= MAX_RUNS:
+        return [whole]
+    return [(_as_slice(t), _as_slice(i))
+            for t, i in zip(np.split(target, breaks), np.split(local, breaks))]
+
+
+def _index(rows: Index, cols: Index) -> tuple[Index, Index]:
+    """Index of the last two axes: an outer product when both are arrays."""
+    if isinstance(rows, np.ndarray) and isinstance(cols, np.ndarray):
+        return rows[:, None], cols[None, :]
+    return rows, cols
+
+
+def _accumulate(out: np.ndarray, rows: Index, cols: Index, values: np.ndarray,
+                sign: float) -> None:
+    """``out[:, rows, cols] += sign * values``, in place through a view where possible."""
+    where = (slice(None), *_index(rows, cols))
+    if not (isinstance(rows, slice) and isinstance(cols, slice)):
+        out[where] = out[where] + sign * values
+        return
+    view = out[where]
+    # Iterate in the target's memory order (long inner loops for batch-last arrays).
+    axes = sorted(range(view.ndim), key=lambda axis: -abs(view.strides[axis]))
+    view, values = view.transpose(axes), values.transpose(axes)
+    (np.add if sign > 0 else np.subtract)(view, values, out=view)
+
+
+def batch_last(n: int, rows: int, cols: int, *, zero: bool = False) -> np.ndarray:
+    """A new complex array of shape (n, rows, cols) stored as (rows, cols, n).
+
+    The small per-line arrays (interface matrix, signed rows and columns) are kept
+    this way: each entry's values over the batch are contiguous, so elementwise
+    arithmetic runs in long inner loops instead of loops over 2 x 2 matrices.
+    """
+    return (np.zeros if zero else np.empty)((rows, cols, n), dtype=np.complex128
+                                            ).transpose(2, 0, 1)
+
+
+def gather(blocks: Sequence[np.ndarray], rows: SignedSelection, cols: SignedSelection,
+           batch: slice, out: np.ndarray | None = None) -> np.ndarray:
     """Signed rows x signed columns of the block-diagonal receptance.
 
     Parameters
     ----------
-    blocks : sequence of ndarray, each shape (..., n_lines, n_out_s, n_in_s)
-        Substructure FRF blocks (leading batch axes allowed, e.g. Monte Carlo trials).
+    blocks : sequence of ndarray, each shape (P, n_out_s, n_in_s)
+        Substructure FRF blocks on one flat batch axis.
     rows, cols : SignedSelection
         Which signed combinations of outputs and inputs to form.
-    lines : slice
-        Frequency lines to use (the second-to-last-but-one axis).
-    out : ndarray, shape (..., n_sel_lines, rows.size, cols.size), optional
-        Array to write into (overwritten).
+    batch : slice
+        Range ``start:stop`` of the batch axis to use.
+    out : ndarray, shape (stop - start, rows.size, cols.size), optional
+        Array to add into (it is *not* cleared); default a new zero array stored
+        batch-last (see :func:`batch_last`).
 
     Returns
     -------
-    ndarray, shape (..., n_sel_lines, rows.size, cols.size), complex
+    ndarray, shape (stop - start, rows.size, cols.size), complex
         ``sum_ij sign_i sign_j Y[row_i, col_j]`` with zero between different blocks.
     """
-    batch = blocks[0][..., lines, :, :].shape[:-2]
     if out is None:
-        out = np.zeros(batch + (rows.size, cols.size), dtype=np.complex128)
-    else:
-        out[...] = 0.0
-    for s, block in enumerate(blocks):
-        for r_term in range(rows.block.shape[0]):
-            r = np.flatnonzero(rows.block[r_term] == s)
-            if r.size == 0:
-                continue
-            for c_term in range(cols.block.shape[0]):
-                c = np.flatnonzero(cols.block[c_term] == s)
-                if c.size == 0:
-                    continue
-                sign = rows.sign[r_term, r][:, None] * cols.sign[c_term, c][None, :]
-                values = block[..., lines, rows.local[r_term, r][:, None],
-                               cols.local[c_term, c][None, :]]
-                if np.all(sign == 1.0):
-                    out[..., r[:, None], c[None, :]] += values
-                else:
-                    out[..., r[:, None], c[None, :]] += sign * values
+        out = batch_last(batch.stop - batch.start, rows.size, cols.size, zero=True)
+    for r in rows.parts:
+        for c in cols.parts:
+            if r.block == c.block:
+                values = blocks[r.block][(batch, *_index(r.local, c.local))]
+                _accumulate(out, r.target, c.target, values, r.sign * c.sign)
     return out
 
 
-def interface_solve(interface: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve ``interface @ x = rhs`` line by line (batched ``numpy.linalg.solve``).
+def condition_number(interface: np.ndarray) -> np.ndarray:
+    """2-norm condition number of each interface matrix.
+
+    Closed form for k <= 2 (the eigenvalues of ``G^H G``), SVD otherwise;
+    ``inf`` where the matrix is exactly singular.
 
     Parameters
     ----------
     interface : ndarray, shape (..., k, k)
-    rhs : ndarray, shape (..., k, m)
+
+    Returns
+    -------
+    ndarray, shape (...,), float
     """
-    return np.linalg.solve(interface, rhs)
-
-
-def condition_number(interface: np.ndarray) -> np.ndarray:
-    """2-norm condition number of each interface matrix, shape (...,)."""
-    singular = np.linalg.svd(interface, compute_uv=False)
-    with np.errstate(divide="ignore"):
+    k = interface.shape[-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if k == 1:
+            return np.where(interface[..., 0, 0] != 0, 1.0, np.inf)
+        if k == 2:
+            a, b = interface[..., 0, 0], interface[..., 0, 1]
+            c, d = interface[..., 1, 0], interface[..., 1, 1]
+            p, q = _abs2(a) + _abs2(c), _abs2(b) + _abs2(d)
+            largest = 0.5 * (p + q) + np.hypot(0.5 * (p - q), np.abs(np.conj(a) * b
+                                                                       + np.conj(c) * d))
+            return largest / np.abs(a * d - b * c)
+        singular = np.linalg.svd(interface, compute_uv=False)
         return singular[..., 0] / singular[..., -1]
+
+
+def _abs2(z: np.ndarray) -> np.ndarray:
+    return z.real**2 + z.imag**2
+
+
+def interface_solve(interface: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``interface @ x = rhs`` line by line.
+
+    For k <= 2 a closed-form Givens QR (backward stable, vectorised over the
+    batch: no per-matrix LAPACK call), otherwise batched ``numpy.linalg.solve``
+    (LU with partial pivoting).
+
+    Parameters
+    ----------
+    interface : ndarray, shape (n, k, k)
+        Nonsingular matrices.
+    rhs : ndarray, shape (n, k, m)
+
+    Returns
+    -------
+    ndarray, shape (n, k, m), complex
+        Batch-last for k <= 2.
+    """
+    k = interface.shape[-1]
+    if k == 1:
+        return rhs / interface
+    if k > 2:
+        return np.linalg.solve(interface, rhs)
+    a, b, c, d = (interface[:, i, j] for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
+    x = batch_last(*rhs.shape)
+    # Batch-last 2-D views (m, n): the batch is the inner loop.
+    v1, v2, x1, x2 = rhs[:, 0].T, rhs[:, 1].T, x[:, 0].T, x[:, 1].T
+    # G = Q R with one Givens rotation on the first column, then back substitution:
+    # x2 = y2 / R22 = (a v2 - c v1) / det G,  x1 = (y1 - R12 x2) / R11.
+    np.multiply(a * v2 - c * v1, 1.0 / (a * d - c * b), out=x2)
+    np.multiply(np.conj(a) * (v1 - b * x2) + np.conj(c) * (v2 - d * x2),
+                1.0 / (_abs2(a) + _abs2(c)), out=x1)
+    return x
+
+
+def write_update(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
+                 left: np.ndarray, right: np.ndarray, out: np.ndarray) -> None:
+    """``out = Y_oi + left @ right``, written once into ``out``.
+
+    Parameters
+    ----------
+    blocks : sequence of ndarray, each shape (P, n_out_s, n_in_s)
+    problem : Coupling
+        Gives the requested rows and columns of ``Y_oi``.
+    piece : slice
+        Range of the batch axis, of length n.
+    left : ndarray, shape (n, n_outputs, k)
+    right : ndarray, shape (n, k, n_inputs)
+    out : ndarray, shape (n, n_outputs, n_inputs)
+        Overwritten.  A large update is one BLAS matrix product per line straight
+        into ``out``, then the blocks of ``Y_oi`` are added through views.  A small
+        one (at most :data:`SMALL_UPDATE` multiply-adds per line) is k elementwise
+        multiply-adds over the batch into a batch-last scratch, which is copied
+        into ``out`` once.
+    """
+    n, n_out, n_in = out.shape
+    if left.shape[-1] * n_out * n_in > SMALL_UPDATE:
+        np.matmul(np.ascontiguousarray(left), np.ascontiguousarray(right), out=out)
+        gather(blocks, problem.rows, problem.cols, piece, out=out)
+        return
+    scratch = batch_last(n, n_out, n_in)
+    # Batch-last views (rows, cols, n): the batch is the inner loop.
+    total, u, w = (a.transpose(1, 2, 0) for a in (scratch, left, right))
+    np.multiply(u[:, None, 0], w[None, 0], out=total)
+    for j in range(1, u.shape[1]):
+        total += u[:, None, j] * w[None, j]
+    gather(blocks, problem.rows, problem.cols, piece, out=scratch)
+    np.copyto(out, scratch)
+
+
+@dataclass(frozen=True, eq=False)
+class Coupling:
+    """One coupling problem as selections: what to gather and what to write.
+
+    Attributes
+    ----------
+    rows, cols : SignedSelection
+        Requested outputs and inputs (plain DoFs).
+    constraint_rows, constraint_cols : SignedSelection
+        Rows of B (on the output DoFs) and columns of B^T (on the input DoFs).
+    input_rows : SignedSelection or None
+        The requested inputs as output DoFs: given, the row block ``V`` is the
+        transpose of ``Y_i B^T`` (reciprocity assumed, Jetmundsen's eq. 10)
+        instead of the measured rows ``B Y_i``.
+    """
+
+    rows: SignedSelection
+    cols: SignedSelection
+    constraint_rows: SignedSelection
+    constraint_cols: SignedSelection
+    input_rows: SignedSelection | None = None
+
+    @property
+    def k(self) -> int:
+        """Number of interface constraints."""
+        return self.constraint_rows.size
+
+    def bytes_per_line(self) -> int:
+        """Working memory per batch entry of one piece, including its output rows."""
+        n_out, n_in, k = self.rows.size, self.cols.size, self.k
+        scratch = 2 * n_out * n_in if k * n_out * n_in <= SMALL_UPDATE else 0
+        return _ITEM * (n_out * n_in + scratch + 2 * k * k + 3 * n_out * k + 5 * k * n_in)
+
+
+def couple_batch(blocks: Sequence[np.ndarray], problem: Coupling, batch: slice,
+                 out: np.ndarray, *, bushing: np.ndarray | None = None,
+                 max_bytes: float = PIECE_BYTES) -> np.ndarray:
+    """Coupled receptance ``Y_oi - U G^-1 V`` over a range of the batch axis.
+
+    Parameters
+    ----------
+    blocks : sequence of ndarray, each shape (P, n_out_s, n_in_s)
+        Substructure receptances (m/N) on one flat batch axis.
+    problem : Coupling
+        Requested DoFs and interface constraints.
+    batch : slice
+        Range ``start:stop`` of the batch axis (step 1).
+    out : ndarray, shape (stop - start, n_outputs, n_inputs), complex
+        Overwritten with the coupled receptance (m/N).  Lines whose interface
+        matrix is singular (condition >= :data:`SINGULAR`) are left uncoupled;
+        the caller reports them from the returned condition numbers.
+    bushing : ndarray, shape (n_lines, k), optional
+        Diagonal of ``Y_bush`` (m/N) per frequency line; batch entry ``p`` is
+        line ``p % n_lines``.
+    max_bytes : float
+        Bound on the working arrays of one piece (bytes); pieces are at most
+        :data:`PIECE_BYTES` so that the passes over a piece stay in cache.
+
+    Returns
+    -------
+    ndarray, shape (stop - start,), float
+        Condition number of the interface matrix per batch entry.
+    """
+    step = int(max(1, min(max_bytes, PIECE_BYTES) // problem.bytes_per_line()))
+    condition = np.empty(out.shape[0])
+    for start in range(batch.start, batch.stop, step):
+        piece = slice(start, min(start + step, batch.stop))
+        local = slice(start - batch.start, piece.stop - batch.start)
+        condition[local] = _couple_piece(blocks, problem, piece, out[local], bushing)
+    return condition
+
+
+def _couple_piece(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
+                  out: np.ndarray, bushing: np.ndarray | None) -> np.ndarray:
+    interface = gather(blocks, problem.constraint_rows, problem.constraint_cols, piece)
+    if bushing is not None:
+        lines = np.arange(piece.start, piece.stop) % bushing.shape[0]
+        diagonal = np.arange(problem.k)
+        interface[:, diagonal, diagonal] += bushing[lines]
+    condition = condition_number(interface)
+    if problem.input_rows is None:
+        right = gather(blocks, problem.constraint_rows, problem.cols, piece)
+    else:
+        right = np.swapaxes(gather(blocks, problem.input_rows, problem.constraint_cols,
+                                   piece), -1, -2)
+    solvable = condition < SINGULAR
+    if np.all(solvable):
+        right = interface_solve(interface, right)
+    else:  # the unsolvable lines stay uncoupled
+        right = np.where(solvable[:, None, None], right, 0.0)
+        right[solvable] = interface_solve(interface[solvable], right[solvable])
+    np.negative(right, out=right)
+    left = gather(blocks, problem.rows, problem.constraint_cols, piece)
+    write_update(blocks, problem, piece, left, right, out)
+    return condition

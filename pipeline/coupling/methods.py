@@ -11,13 +11,13 @@ synthesis", J. American Helicopter Society 33(1), 1988.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pipeline.coupling.assembly import Assembly, Bushing, Pair
-from pipeline.coupling.kernels import SignedSelection, condition_number, gather
+from pipeline.coupling.kernels import SINGULAR, Coupling, couple_batch
 from pipeline.errors import (DimensionError, IllConditionedInterfaceWarning,
                              SingularInterfaceError)
 from pipeline.frf import FRF
@@ -25,8 +25,6 @@ from pipeline.frf import FRF
 METHODS = ("lm-fbs", "jetmundsen")
 #: Interface condition number above which a warning is issued.
 ILL_CONDITIONED = 1e8
-#: Above this the interface matrix is numerically singular.
-SINGULAR = 1.0 / np.finfo(np.float64).eps
 DEFAULT_MEMORY_BUDGET_MB = 512.0
 
 
@@ -62,23 +60,97 @@ def couple(
     interface_compliance : mapping of (dof_a, dof_b) to Bushing, optional
         Flexible interfaces; pairs not listed are rigid.
     memory_budget_mb : float
-        Bound on the working arrays per frequency chunk, in MB.
+        Bound on the working arrays besides the result, in MB.
 
     Returns
     -------
     FRF
         Coupled receptance, shape (n_freq, n_outputs, n_inputs).  Its metadata
         holds ``interface_condition_number``, shape (n_freq,).
+
+    See Also
+    --------
+    couple_chunks : the same coupling streamed in frequency chunks, for outputs
+        that do not fit in memory.
+
+    Notes
+    -----
+    Cost and memory.  The block-diagonal receptance of all substructures is never
+    formed: ``B Y B^T`` is the sum of the substructures' interface blocks, ``Y B^T``
+    and ``B Y`` are signed column and row slices of the blocks, and the result is
+    the rank-k update ``Y_oi - (Y B^T) (B Y B^T + Y_bush)^-1 (B Y)`` (k interface
+    pairs) written once into the output array, in cache-sized frequency pieces.
+    Cost per line is O(n_out n_in k); requested outputs and inputs touch only the
+    entries of the blocks they need.  Memory is the result plus at most
+    ``memory_budget_mb`` of working arrays.  The FRF holds its own copy of the
+    values, so a result of ``n_freq * n_outputs * n_inputs * 16`` bytes needs twice
+    that while it is built.
+
+    Streaming.  When the output does not fit in memory (e.g. 2 x 400 DoFs on
+    1000 lines: 10 GB), iterate over :func:`couple_chunks` instead: it yields
+    ``(lines, values, condition)`` per chunk of frequency lines, ``values`` being a
+    reused buffer of shape (n_lines_in_chunk, n_outputs, n_inputs) bounded by
+    ``memory_budget_mb``; write each chunk out (e.g. into a file or a
+    ``numpy.memmap`` opened by the caller) or reduce it before the next one::
+
+        for lines, values, condition in couple_chunks(frfs, pairs):
+            sink[lines] = values
     """
-    if method not in METHODS:
-        raise DimensionError(f"unknown coupling method {method!r}; choose one of {METHODS}")
-    assembly = Assembly.of(frfs, interfaces, interface_compliance)
-    outputs = assembly.default_labels("output") if outputs is None else tuple(outputs)
-    inputs = assembly.default_labels("input") if inputs is None else tuple(inputs)
-    if method == "jetmundsen":
-        return _jetmundsen_successive(assembly, outputs, inputs, memory_budget_mb)
-    return _coupled(assembly, outputs, inputs, transpose_rows=False,
-                    memory_budget_mb=memory_budget_mb)
+    step = _last_step(frfs, interfaces, method, outputs, inputs, interface_compliance,
+                      memory_budget_mb)
+    return _coupled(step, memory_budget_mb)
+
+
+def couple_chunks(
+    frfs: Sequence[FRF],
+    interfaces: Sequence[Sequence[str]],
+    *,
+    method: str = "lm-fbs",
+    outputs: Sequence[str] | None = None,
+    inputs: Sequence[str] | None = None,
+    interface_compliance: Mapping[Pair, Bushing] | None = None,
+    memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
+) -> Iterator[tuple[slice, np.ndarray, np.ndarray]]:
+    """Couple like :func:`couple`, yielding the result chunk by chunk of frequency lines.
+
+    Parameters are those of :func:`couple`; ``memory_budget_mb`` bounds the
+    output buffer and the working arrays together.  With Jetmundsen's method on
+    more than two substructures the intermediate assemblies are built in memory
+    and only the last pairwise step is streamed.
+
+    Yields
+    ------
+    lines : slice
+        The frequency lines of this chunk (indices into the common axis).
+    values : ndarray, shape (n_lines_in_chunk, n_outputs, n_inputs), complex
+        Coupled receptance (m/N) at those lines.  The buffer is reused by the next
+        chunk: copy or write it out before advancing the iterator.
+    condition : ndarray, shape (n_lines_in_chunk,)
+        Interface condition number at those lines.
+
+    Raises
+    ------
+    SingularInterfaceError
+        At the first chunk that contains a singular interface matrix.
+    """
+    step = _last_step(frfs, interfaces, method, outputs, inputs, interface_compliance,
+                      memory_budget_mb)
+    problem = _problem(step.assembly, step.outputs, step.inputs, step.transpose_rows)
+    blocks, frequency = step.blocks(), step.frequency
+    row_bytes = 16 * len(step.outputs) * len(step.inputs) + problem.bytes_per_line()
+    n_chunk = int(max(1, min(frequency.size, memory_budget_mb * 1e6 // row_bytes)))
+    buffer = np.empty((n_chunk, len(step.outputs), len(step.inputs)), dtype=np.complex128)
+    bushing = step.assembly.bushing_receptance()
+    worst = np.zeros(frequency.size)
+    for start in range(0, frequency.size, n_chunk):
+        lines = slice(start, min(start + n_chunk, frequency.size))
+        values = buffer[: lines.stop - start]
+        condition = couple_batch(blocks, problem, lines, values, bushing=bushing,
+                                 max_bytes=memory_budget_mb * 1e6 - buffer.nbytes)
+        _check_singular(condition, frequency[lines], step.assembly.pairs)
+        worst[lines] = condition
+        yield lines, values, condition
+    _warn_ill_conditioned(worst, frequency, step.assembly.pairs, stacklevel=3)
 
 
 def decouple(
@@ -122,10 +194,69 @@ def point_masses(frequency: np.ndarray, masses: Mapping[str, float], name: str =
 
 
 # ----------------------------------------------------------------- internals
-def _chunk_lines(n_lines: int, n_out: int, n_in: int, k: int, budget_mb: float) -> int:
-    """Frequency lines per chunk so that the working arrays fit the budget."""
-    per_line = 16 * (n_out * n_in + n_out * k + k * n_in + 2 * k * k) * 2
-    return int(max(1, min(n_lines, budget_mb * 1e6 // per_line)))
+@dataclass(frozen=True, eq=False)
+class _Step:
+    """One coupling to evaluate: DoFs of ``assembly`` and the labels of the result."""
+
+    assembly: Assembly
+    outputs: tuple[str, ...]
+    inputs: tuple[str, ...]
+    transpose_rows: bool
+    labels: tuple[tuple[str, ...], tuple[str, ...]]
+    name: str
+
+    @classmethod
+    def direct(cls, assembly: Assembly, outputs: tuple[str, ...], inputs: tuple[str, ...],
+               *, transpose_rows: bool) -> _Step:
+        """All of ``assembly`` at once, the result labelled as requested."""
+        return cls(assembly, outputs, inputs, transpose_rows, (outputs, inputs),
+                   "+".join(f.name for f in assembly.frfs))
+
+    @property
+    def frequency(self) -> np.ndarray:
+        """Frequency axis in Hz, shape (n_freq,)."""
+        return self.assembly.frfs[0].frequency
+
+    def blocks(self) -> list[np.ndarray]:
+        """Substructure values, each shape (n_freq, n_out_s, n_in_s)."""
+        return [frf.values for frf in self.assembly.frfs]
+
+
+def _last_step(frfs: Sequence[FRF], interfaces: Sequence[Sequence[str]], method: str,
+               outputs: Sequence[str] | None, inputs: Sequence[str] | None,
+               compliance: Mapping[Pair, Bushing] | None, memory_budget_mb: float) -> _Step:
+    """Validate a coupling request; for Jetmundsen, run all but its last pairwise step."""
+    if method not in METHODS:
+        raise DimensionError(f"unknown coupling method {method!r}; choose one of {METHODS}")
+    assembly = Assembly.of(frfs, interfaces, compliance)
+    outputs = assembly.default_labels("output") if outputs is None else tuple(outputs)
+    inputs = assembly.default_labels("input") if inputs is None else tuple(inputs)
+    if method == "lm-fbs":
+        return _Step.direct(assembly, outputs, inputs, transpose_rows=False)
+    last, alias = _jetmundsen_successive(assembly, memory_budget_mb)
+    return _Step(last, tuple(alias.get(o, o) for o in outputs),
+                 tuple(alias.get(i, i) for i in inputs), True, (outputs, inputs),
+                 "+".join(f.name for f in assembly.frfs))
+
+
+def _check_blocks(assembly: Assembly, blocks: Sequence[np.ndarray]) -> None:
+    batch = blocks[0].shape[:-2] if blocks and blocks[0].ndim >= 3 else None
+    expected = [(len(frf.outputs), len(frf.inputs)) for frf in assembly.frfs]
+    found = [tuple(np.shape(block)[-2:]) for block in blocks]
+    if batch is None or found != expected or any(np.shape(b)[:-2] != batch for b in blocks):
+        raise DimensionError(
+            f"coupled_values: expected one block per substructure, shapes (..., n_freq) + "
+            f"{expected} with equal leading axes, got {[np.shape(b) for b in blocks]}"
+        )
+
+
+def _problem(assembly: Assembly, outputs: Sequence[str], inputs: Sequence[str],
+             transpose_rows: bool) -> Coupling:
+    return Coupling(
+        assembly.dofs(outputs, "output"), assembly.dofs(inputs, "input"),
+        assembly.constraints("output"), assembly.constraints("input"),
+        assembly.dofs(inputs, "output") if transpose_rows else None,
+    )
 
 
 def coupled_values(
@@ -135,82 +266,56 @@ def coupled_values(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Array-level coupling of ``assembly`` with substituted substructure values.
 
+    The leading axes (e.g. Monte Carlo trials x frequency lines) are merged into
+    one batch axis and coupled by the same kernel as :func:`couple`, in
+    cache-sized pieces, with no Python loop over trials or lines.
+
     Parameters
     ----------
     assembly : Assembly
         Labels, interface pairs and bushings (its FRFs give the labels only).
     blocks : sequence of ndarray, each shape (..., n_freq, n_out_s, n_in_s)
-        Values of each substructure, in the order of ``assembly.frfs``; leading
-        batch axes (e.g. Monte Carlo trials) are coupled independently.
+        Receptances (m/N) of each substructure, in the order of ``assembly.frfs``,
+        with equal leading axes; they are coupled independently.  Blocks whose
+        leading axes cannot be merged without a copy (non-contiguous views) are
+        copied once.
     outputs, inputs : sequence of str
         Requested DoFs.
     transpose_rows : bool
         Use ``(Y B^T)^T`` in place of the measured rows ``B Y`` (eq. 10 as printed).
     memory_budget_mb : float
-        Bound on the working arrays per frequency chunk, in MB.
+        Bound on the working arrays besides the result, in MB.
 
     Returns
     -------
-    values : ndarray, shape (..., n_freq, n_outputs, n_inputs)
+    values : ndarray, shape (..., n_freq, n_outputs, n_inputs), complex
+        Coupled receptance (m/N); lines with a singular interface stay uncoupled.
     condition : ndarray, shape (..., n_freq)
         Condition number of the interface matrix at each line.
     """
-    rows, cols = assembly.dofs(outputs, "output"), assembly.dofs(inputs, "input")
-    con_rows, con_cols = assembly.constraints("output"), assembly.constraints("input")
-    input_rows = assembly.dofs(inputs, "output") if transpose_rows else None
-    bushing = assembly.bushing_receptance()
+    _check_blocks(assembly, blocks)
     batch = blocks[0].shape[:-2]
-    n_lines = batch[-1]
-    values = np.empty(batch + (len(outputs), len(inputs)), dtype=np.complex128)
-    condition = np.empty(batch)
-    batch_size = int(np.prod(batch[:-1], dtype=np.int64))
-    step = _chunk_lines(n_lines, len(outputs) * batch_size, len(inputs), len(assembly.pairs),
-                        memory_budget_mb)
-    for start in range(0, n_lines, step):
-        lines = slice(start, min(start + step, n_lines))
-        condition[..., lines] = _update_chunk(blocks, rows, cols, con_rows, con_cols,
-                                              input_rows, bushing, lines,
-                                              values[..., lines, :, :])
-    return values, condition
+    flat = [np.reshape(block, (-1, *block.shape[-2:])) for block in blocks]
+    values = np.empty((flat[0].shape[0], len(outputs), len(inputs)), dtype=np.complex128)
+    condition = couple_batch(flat, _problem(assembly, outputs, inputs, transpose_rows),
+                             slice(0, values.shape[0]), values,
+                             bushing=assembly.bushing_receptance(),
+                             max_bytes=memory_budget_mb * 1e6)
+    return values.reshape(batch + values.shape[1:]), condition.reshape(batch)
 
 
-def _coupled(assembly: Assembly, outputs: tuple[str, ...], inputs: tuple[str, ...], *,
-             transpose_rows: bool, memory_budget_mb: float) -> FRF:
-    frequency = assembly.frfs[0].frequency
-    values, condition = coupled_values(assembly, [frf.values for frf in assembly.frfs],
-                                       outputs, inputs, transpose_rows=transpose_rows,
+def _coupled(step: _Step, memory_budget_mb: float) -> FRF:
+    values, condition = coupled_values(step.assembly, step.blocks(), step.outputs,
+                                       step.inputs, transpose_rows=step.transpose_rows,
                                        memory_budget_mb=memory_budget_mb)
-    _check_condition(condition, frequency, assembly.pairs)
-    return FRF(frequency, values, outputs, inputs, name="+".join(f.name for f in assembly.frfs),
+    _check_singular(condition, step.frequency, step.assembly.pairs)
+    _warn_ill_conditioned(condition, step.frequency, step.assembly.pairs, stacklevel=4)
+    return FRF(step.frequency, values, *step.labels, name=step.name,
                metadata={"interface_condition_number": condition})
 
 
-def _update_chunk(blocks: list[np.ndarray], rows: SignedSelection, cols: SignedSelection,
-                  con_rows: SignedSelection, con_cols: SignedSelection,
-                  input_rows: SignedSelection | None, bushing: np.ndarray | None,
-                  lines: slice, out: np.ndarray) -> np.ndarray:
-    """Write ``Y_oi - U G^-1 V`` for one chunk of lines into ``out``; return cond(G)."""
-    interface = gather(blocks, con_rows, con_cols, lines)
-    if bushing is not None:
-        interface[..., np.arange(con_rows.size), np.arange(con_rows.size)] += bushing[lines, :]
-    column_block = gather(blocks, rows, con_cols, lines)
-    if input_rows is None:
-        row_block = gather(blocks, con_rows, cols, lines)
-    else:
-        row_block = np.swapaxes(gather(blocks, input_rows, con_cols, lines), -1, -2)
-    condition = condition_number(interface)
-    gather(blocks, rows, cols, lines, out=out)
-    solvable = condition < SINGULAR
-    if np.all(solvable):
-        out -= column_block @ np.linalg.solve(interface, row_block)
-    else:  # leave the unsolvable lines uncoupled; the caller reports them
-        out[solvable] -= column_block[solvable] @ np.linalg.solve(interface[solvable],
-                                                                   row_block[solvable])
-    return condition
-
-
-def _check_condition(condition: np.ndarray, frequency: np.ndarray, pairs: tuple[Pair, ...]
-                     ) -> None:
+def _check_singular(condition: np.ndarray, frequency: np.ndarray, pairs: tuple[Pair, ...]
+                    ) -> None:
     bad = ~(condition < SINGULAR)
     if np.any(bad):
         where = ", ".join(f"{f:g}" for f in frequency[bad][:5])
@@ -219,23 +324,31 @@ def _check_condition(condition: np.ndarray, frequency: np.ndarray, pairs: tuple[
             f"{int(bad.sum())} lines ({where} Hz ...); check for redundant pairs (a loop of "
             "constraints), interface DoFs without flexibility, or NaN in the FRFs"
         )
+
+
+def _warn_ill_conditioned(condition: np.ndarray, frequency: np.ndarray,
+                          pairs: tuple[Pair, ...], *, stacklevel: int) -> None:
     worst = int(np.argmax(condition))
     if condition[worst] > ILL_CONDITIONED:
         warnings.warn(
             f"interface matrix of pairs {list(pairs)} is ill-conditioned (cond = "
             f"{condition[worst]:.3g} at {frequency[worst]:g} Hz); noise in the interface "
             "FRFs will be amplified",
-            IllConditionedInterfaceWarning, stacklevel=3,
+            IllConditionedInterfaceWarning, stacklevel=stacklevel,
         )
 
 
-def _jetmundsen_successive(assembly: Assembly, outputs: tuple[str, ...],
-                           inputs: tuple[str, ...], memory_budget_mb: float) -> FRF:
-    """Eq. 10 on two substructures at a time, in the order of the FRFs."""
+def _jetmundsen_successive(assembly: Assembly, memory_budget_mb: float
+                           ) -> tuple[Assembly, dict[str, str]]:
+    """Eq. 10 on two substructures at a time, in the order of the FRFs.
+
+    Returns the last two-substructure assembly (not yet coupled) and the aliases
+    of labels merged by the earlier steps.
+    """
     alias: dict[str, str] = {}
     current, rest = assembly.frfs[0], list(assembly.frfs[1:])
     pending = list(zip(assembly.pairs, assembly.bushings))
-    while rest:
+    while True:
         partner = next((frf for frf in rest if any(_joins(current, frf, p, alias)
                                                    for p, _ in pending)), None)
         if partner is None:
@@ -251,14 +364,12 @@ def _jetmundsen_successive(assembly: Assembly, outputs: tuple[str, ...],
             [current, partner], pairs,
             {pair: b for pair, (_, b) in zip(pairs, step) if b is not None},
         )
-        last = not rest
-        current = _coupled(
-            pair_assembly,
-            tuple(alias.get(o, o) for o in outputs) if last else pair_assembly.default_labels("output"),
-            tuple(alias.get(i, i) for i in inputs) if last else pair_assembly.default_labels("input"),
-            transpose_rows=True, memory_budget_mb=memory_budget_mb,
-        )
-        alias.update({b: alias.get(a, a) for (a, b), bush in zip(pairs, [b for _, b in step])
+        if not rest:
+            break
+        current = _coupled(_Step.direct(pair_assembly, pair_assembly.default_labels("output"),
+                                        pair_assembly.default_labels("input"),
+                                        transpose_rows=True), memory_budget_mb)
+        alias.update({b: alias.get(a, a) for (a, b), (_, bush) in zip(pairs, step)
                       if bush is None})
     if pending:
         raise DimensionError(
@@ -266,10 +377,7 @@ def _jetmundsen_successive(assembly: Assembly, outputs: tuple[str, ...],
             "to itself; Jetmundsen's two-substructure formula cannot apply them: use "
             "method='lm-fbs'"
         )
-    return replace(current.select(tuple(alias.get(o, o) for o in outputs),
-                                  tuple(alias.get(i, i) for i in inputs)),
-                   outputs=outputs, inputs=inputs,
-                   name="+".join(f.name for f in assembly.frfs))
+    return pair_assembly, alias
 
 
 def _has(frf: FRF, label: str, alias: Mapping[str, str]) -> bool:

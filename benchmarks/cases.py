@@ -1,0 +1,367 @@
+"""The cases and variants of the coupling benchmark (issue 6).
+
+Every case couples two random free-free lumped subsystems (or, for ``MC``, the
+paper's half-car under 1 % proportional noise) and checks its result against the
+directly assembled model in the same run.  A variant is a function of the case's
+prepared data that returns a result for :meth:`check`; only the variant is timed.
+
+Variants
+--------
+pipeline
+    ``pipeline.coupling`` at the array level (``coupled_values``, the kernel
+    behind :func:`pipeline.couple`), or ``couple_chunks`` / ``couple`` where the
+    case streams or reduces the output.
+pipeline-frf
+    :func:`pipeline.couple` on labelled FRFs: label validation and the FRF's own
+    copy of the values included.
+dense
+    The notebook recipe ``Y - Y B^T pinv(B Y B^T) B Y`` on a dense block-diagonal
+    ``Y``, evaluated left to right, as users would otherwise write it.
+floor
+    One copy of the subsystem blocks into the output plus one write of the rest
+    of the output (zeros): the memory-bandwidth floor of any coupling.
+loop (MC)
+    The same maths as the kernel in plain numpy, one Python iteration per trial.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline import reference
+from pipeline.coupling import couple, couple_chunks
+from pipeline.coupling.assembly import Assembly
+from pipeline.coupling.methods import coupled_values
+from pipeline.frf import FRF
+from pipeline.models import half_car
+from pipeline.models.lumped import LumpedBuilder, LumpedModel
+
+#: A result passes its check below this error (relative to each component's peak).
+TOLERANCE = 1e-9
+_ITEM = 16
+
+
+def relative_error(values: np.ndarray, exact: np.ndarray) -> float:
+    """Largest ``|H - H_exact| / max_f |H_exact|`` over lines and components."""
+    scale = np.abs(exact).max(axis=-3, keepdims=True)
+    return float((np.abs(values - exact) / scale).max())
+
+
+# ------------------------------------------------------------ two subsystems
+@dataclass(frozen=True)
+class Size:
+    """Dimensions of a two-subsystem case.
+
+    Attributes
+    ----------
+    n_dof : int
+        DoFs of each subsystem.
+    n_interface : int
+        Rigid interface pairs: the last ``n_interface`` DoFs of A joined to the
+        first ones of B (two chains joined end to end).
+    n_lines : int
+        Frequency lines.
+    reduced : int
+        0 for the full output, else this many outputs and inputs per subsystem.
+    stream_mb : float
+        0 to return the output in memory, else stream it through
+        ``couple_chunks`` with this memory budget (MB).
+    check_lines : int
+        Lines checked against the assembled model (evenly spaced).
+    """
+
+    n_dof: int
+    n_interface: int
+    n_lines: int
+    reduced: int = 0
+    stream_mb: float = 0.0
+    check_lines: int = 50
+
+
+def random_subsystem(name: str, n_dof: int, rng: np.random.Generator) -> LumpedModel:
+    """Free-free chain of point masses with random springs, dampers and extra links.
+
+    Masses 0.5-2 kg; chain springs 1e4-1e5 N/m with dampers 1-10 N s/m (not
+    proportional); ``n_dof`` extra springs 1e3-1e4 N/m between random DoF pairs.
+    Nothing is grounded, so K has one rigid-body mode.
+    """
+    dofs = [f"{name}{i}" for i in range(n_dof)]
+    builder = LumpedBuilder(dofs, name=name)
+    for dof, mass in zip(dofs, rng.uniform(0.5, 2.0, n_dof)):
+        builder.mass(dof, mass)
+    for i in range(n_dof - 1):
+        builder.spring(dofs[i], dofs[i + 1], rng.uniform(1e4, 1e5))
+        builder.damper(dofs[i], dofs[i + 1], rng.uniform(1.0, 10.0))
+    for _ in range(n_dof):
+        i, j = rng.choice(n_dof, size=2, replace=False)
+        builder.spring(dofs[i], dofs[j], rng.uniform(1e3, 1e4))
+    return builder.build()
+
+
+class Receptance:
+    """Receptance of a lumped model, computed in line chunks when numpy asks for it.
+
+    Passed as ``FRF(values=Receptance(...))``, the FRF's own defensive copy is
+    the only copy of the (up to 2.6 GB) block: NumPy >= 2 trusts an
+    ``__array__(copy=True)`` that returns a fresh array.
+    """
+
+    def __init__(self, model: LumpedModel, frequency: np.ndarray, chunk: int = 25) -> None:
+        self.model, self.frequency, self.chunk = model, frequency, chunk
+
+    def __array__(self, dtype: Any = None, copy: bool | None = None) -> np.ndarray:
+        n = len(self.model.dofs)
+        values = np.empty((self.frequency.size, n, n), dtype=np.complex128)
+        identity = np.eye(n)
+        for start in range(0, self.frequency.size, self.chunk):
+            lines = slice(start, start + self.chunk)
+            stiffness = self.model.dynamic_stiffness(self.frequency[lines])
+            values[lines] = np.linalg.solve(stiffness, np.broadcast_to(identity,
+                                                                       stiffness.shape))
+        return values
+
+
+class TwoSubsystems:
+    """Two random free-free subsystems A, B joined at ``n_interface`` rigid pairs."""
+
+    def __init__(self, size: Size, seed: int = 6) -> None:
+        rng = np.random.default_rng(seed)
+        self.size = size
+        n, k = size.n_dof, size.n_interface
+        self.models = [random_subsystem(name, n, rng) for name in "AB"]
+        self.frequency = np.linspace(0.5, 200.0, size.n_lines)
+        self.frfs = [FRF(self.frequency, Receptance(m, self.frequency), m.dofs, m.dofs,
+                         name=m.name) for m in self.models]
+        a, b = (m.dofs for m in self.models)
+        self.pairs = list(zip(a[n - k:], b[:k]))
+        if size.reduced:
+            half = size.reduced
+            self.outputs = a[:half] + b[n - half:]
+            self.inputs = a[half:2 * half] + b[n - 2 * half:n - half]
+        else:
+            self.outputs = self.inputs = a + b[k:]
+        self.check_at = np.unique(np.linspace(0, size.n_lines - 1,
+                                              min(size.check_lines, size.n_lines)).astype(int))
+
+    # ----------------------------------------------------------- variants
+    def variants(self) -> dict[str, Callable[[], Any]]:
+        """The variants that apply to this size."""
+        if self.size.stream_mb:
+            return {"pipeline": self.pipeline_stream, "floor": self.floor_stream}
+        if self.size.reduced:
+            return {"pipeline": self.pipeline_frf, "floor": self.floor}
+        return {"pipeline": self.pipeline, "pipeline-frf": self.pipeline_frf,
+                "dense": self.dense, "floor": self.floor}
+
+    def pipeline(self) -> np.ndarray:
+        """``coupled_values``: the array-level kernel behind ``couple``."""
+        assembly = Assembly.of(self.frfs, self.pairs)
+        values, _ = coupled_values(assembly, [f.values for f in self.frfs], self.outputs,
+                                   self.inputs)
+        return values
+
+    def pipeline_frf(self) -> np.ndarray:
+        """``couple`` on labelled FRFs, returning an FRF."""
+        return couple(self.frfs, self.pairs, outputs=self.outputs, inputs=self.inputs).values
+
+    def pipeline_stream(self) -> dict[int, np.ndarray]:
+        """``couple_chunks``: the full output streamed; keeps only the checked lines."""
+        kept = {}
+        for lines, values, _ in couple_chunks(self.frfs, self.pairs, outputs=self.outputs,
+                                              inputs=self.inputs,
+                                              memory_budget_mb=self.size.stream_mb):
+            kept.update(self._keep(lines, values))
+        return kept
+
+    def dense(self) -> np.ndarray:
+        """The notebook recipe on the dense block-diagonal receptance, left to right."""
+        a, b = (f.values for f in self.frfs)
+        n = self.size.n_dof
+        y = np.zeros((self.frequency.size, 2 * n, 2 * n), dtype=np.complex128)
+        y[:, :n, :n] = a
+        y[:, n:, n:] = b
+        boolean = np.zeros((self.size.n_interface, 2 * n))
+        for row, (dof_a, dof_b) in enumerate(self.pairs):
+            boolean[row, self.models[0].dofs.index(dof_a)] = 1.0
+            boolean[row, n + self.models[1].dofs.index(dof_b)] = -1.0
+        coupled = y - y @ boolean.T @ np.linalg.pinv(boolean @ y @ boolean.T) @ boolean @ y
+        keep = [i for i in range(2 * n) if i < n or i >= n + self.size.n_interface]
+        return coupled[:, keep][:, :, keep]
+
+    def floor(self) -> np.ndarray:
+        """One copy of the needed subsystem blocks, one write of the output."""
+        out = np.empty((self.frequency.size, len(self.outputs), len(self.inputs)),
+                       dtype=np.complex128)
+        self._copy_blocks(slice(None), out)
+        return out
+
+    def floor_stream(self) -> dict[int, np.ndarray]:
+        """The floor, streamed through a buffer in the chunks ``couple_chunks`` uses."""
+        n_out, n_in = len(self.outputs), len(self.inputs)
+        n_chunk = max(1, int(self.size.stream_mb * 1e6 // (_ITEM * n_out * n_in)))
+        buffer = np.empty((min(n_chunk, self.frequency.size), n_out, n_in),
+                          dtype=np.complex128)
+        kept = {}
+        for start in range(0, self.frequency.size, n_chunk):
+            lines = slice(start, min(start + n_chunk, self.frequency.size))
+            values = buffer[: lines.stop - start]
+            self._copy_blocks(lines, values)
+            kept.update(self._keep(lines, values))
+        return kept
+
+    def _copy_blocks(self, lines: slice, out: np.ndarray) -> None:
+        """Uncoupled block-diagonal ``Y_oi`` of the requested DoFs into ``out``."""
+        n, k, half = self.size.n_dof, self.size.n_interface, self.size.reduced
+        a, b = (f.values[lines] for f in self.frfs)
+        if half:
+            rows_a, cols_a = slice(0, half), slice(half, 2 * half)
+            rows_b, cols_b = slice(n - half, n), slice(n - 2 * half, n - half)
+        else:
+            rows_a = cols_a = slice(0, n)
+            rows_b = cols_b = slice(k, n)
+        m_out, m_in = rows_a.stop - rows_a.start, cols_a.stop - cols_a.start
+        out[:, :m_out, :m_in] = a[:, rows_a, cols_a]
+        out[:, m_out:, m_in:] = b[:, rows_b, cols_b]
+        out[:, :m_out, m_in:] = 0.0
+        out[:, m_out:, :m_in] = 0.0
+
+    def _keep(self, lines: slice, values: np.ndarray) -> dict[int, np.ndarray]:
+        return {int(i): values[i - lines.start].copy() for i in self.check_at
+                if lines.start <= i < lines.stop}
+
+    # -------------------------------------------------------------- check
+    def assembled(self) -> LumpedModel:
+        """The directly assembled model: B's interface DoFs renamed to A's."""
+        a, b = self.models
+        rename = {dof_b: dof_a for dof_a, dof_b in self.pairs}
+        dofs = list(a.dofs) + [d for d in b.dofs if d not in rename]
+        builder = LumpedBuilder(dofs, name="assembled")
+        builder.element(a.dofs, mass=a.mass, damping=a.damping, stiffness=a.stiffness)
+        builder.element([rename.get(d, d) for d in b.dofs], mass=b.mass, damping=b.damping,
+                        stiffness=b.stiffness)
+        return builder.build()
+
+    def check(self, result: np.ndarray | dict[int, np.ndarray] | None) -> float:
+        """Error of a variant's result against the assembled model at the checked lines."""
+        if isinstance(result, dict):
+            result = np.stack([result[int(i)] for i in self.check_at])
+        else:
+            result = result[self.check_at]
+        exact = reference.direct(self.assembled(), self.frequency[self.check_at],
+                                 self.outputs, self.inputs).values
+        return relative_error(result, exact)
+
+    def dense_memory_bytes(self) -> int:
+        """Projected peak of the dense recipe: inputs plus three dense N x N arrays."""
+        n_total = 2 * self.size.n_dof
+        inputs = 2 * self.size.n_dof**2 * self.size.n_lines * _ITEM
+        return inputs + 3 * n_total**2 * self.size.n_lines * _ITEM
+
+
+# ------------------------------------------------------------ Monte Carlo
+class HalfCarNoise:
+    """The paper's half-car under 1 % proportional complex Gaussian noise.
+
+    ``n_trials`` noisy copies of the body and suspension receptances (noise
+    independent per entry, line and trial, drawn by a seeded
+    ``numpy.random.Generator``), coupled by each method on the same draws.
+    """
+
+    PAIRS = [("u1", "u1b"), ("u2", "u2b")]
+    #: (method, transpose_rows): the coupling methods of ``pipeline.coupling``.
+    METHODS = (("lm-fbs", False), ("jetmundsen", True))
+
+    def __init__(self, n_trials: int, n_lines: int, level: float = 0.01, seed: int = 4
+                 ) -> None:
+        root = Path(__file__).resolve().parents[1]
+        self.parameters = half_car.HalfCarParameters.from_toml(
+            root / "data" / "parameters" / "paper.toml")
+        self.frequency = np.linspace(0.05, 30.0, n_lines)
+        self.frfs = [half_car.body(self.parameters).frf(self.frequency),
+                     half_car.suspension(self.parameters).frf(self.frequency)]
+        self.assembly = Assembly.of(self.frfs, self.PAIRS)
+        self.outputs = self.inputs = self.assembly.default_labels("output")
+        rng = np.random.default_rng(seed)
+        self.blocks = [self._noisy(frf.values, n_trials, level, rng) for frf in self.frfs]
+
+    @staticmethod
+    def _noisy(values: np.ndarray, n_trials: int, level: float, rng: np.random.Generator
+               ) -> np.ndarray:
+        shape = (n_trials,) + values.shape
+        noise = rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+        noise *= level / np.sqrt(2.0) * np.abs(values)
+        noise += values
+        return noise
+
+    def variants(self) -> dict[str, Callable[[], Any]]:
+        """pipeline (batched), loop (per trial) and floor."""
+        return {"pipeline": self.pipeline, "loop": self.loop, "floor": self.floor}
+
+    def pipeline(self) -> list[np.ndarray]:
+        """Batched ``coupled_values`` over trials x lines, per method."""
+        return [coupled_values(self.assembly, self.blocks, self.outputs, self.inputs,
+                               transpose_rows=transpose)[0]
+                for _, transpose in self.METHODS]
+
+    def loop(self) -> list[np.ndarray]:
+        """The same maths in plain numpy, one Python iteration per trial."""
+        body, suspension = self.blocks
+        results = []
+        for _, transpose in self.METHODS:
+            out = np.empty(body.shape[:2] + (4, 4), dtype=np.complex128)
+            condition = np.empty(body.shape[:2])
+            for trial in range(body.shape[0]):
+                out[trial], condition[trial] = self._trial(body[trial], suspension[trial],
+                                                           transpose)
+            results.append(out)
+        return results
+
+    @staticmethod
+    def _trial(body: np.ndarray, suspension: np.ndarray, transpose: bool
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Coupled ``u1..u4`` of one trial (interface u1=u1b, u2=u2b: B = [I, -I]) and
+        the interface condition number per line."""
+        interface = body[:, :2, :2] + suspension[:, :2, :2]
+        columns = np.concatenate([body[:, :, :2], -suspension[:, 2:, :2]], axis=1)
+        rows = (np.swapaxes(columns, 1, 2) if transpose else
+                np.concatenate([body[:, :2, :], -suspension[:, :2, 2:]], axis=2))
+        uncoupled = np.zeros((body.shape[0], 4, 4), dtype=np.complex128)
+        uncoupled[:, :2, :2] = body
+        uncoupled[:, 2:, 2:] = suspension[:, 2:, 2:]
+        return uncoupled - columns @ np.linalg.solve(interface, rows), np.linalg.cond(interface)
+
+    def floor(self) -> list[np.ndarray]:
+        """Per method: one copy of the needed blocks, one write of the output."""
+        body, suspension = self.blocks
+        results = []
+        for _ in self.METHODS:
+            out = np.empty(body.shape[:2] + (4, 4), dtype=np.complex128)
+            out[..., :2, :2] = body
+            out[..., 2:, 2:] = suspension[..., 2:, 2:]
+            out[..., :2, 2:] = 0.0
+            out[..., 2:, :2] = 0.0
+            results.append(out)
+        return results
+
+    def check(self, result: list[np.ndarray]) -> float:
+        """Noise-free coupling against the assembled car; the first and last trials of
+        each method against both implementations (:meth:`_trial` and single-trial
+        ``coupled_values``)."""
+        exact = reference.direct(half_car.car(self.parameters), self.frequency,
+                                 self.outputs, self.inputs).values
+        errors = [relative_error(couple(self.frfs, self.PAIRS, method=m).values, exact)
+                  for m, _ in self.METHODS]
+        for values, (_, transpose) in zip(result, self.METHODS):
+            for trial in (0, values.shape[0] - 1):
+                blocks = [block[trial] for block in self.blocks]
+                plain, _ = self._trial(*blocks, transpose)
+                kernel, _ = coupled_values(self.assembly, blocks, self.outputs, self.inputs,
+                                           transpose_rows=transpose)
+                errors += [relative_error(values[trial], plain),
+                           relative_error(values[trial], kernel)]
+        return max(errors)

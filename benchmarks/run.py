@@ -1,0 +1,298 @@
+"""Coupling benchmark suite (issue 6).
+
+Usage::
+
+    python benchmarks/run.py [--quick] [--json FILE] [--case NAME ...] [--repeat N]
+
+Prints the machine (CPU, cores, BLAS), then a Markdown table with one row per
+case and variant, then the issue's targets with the measured figures.  Each
+(case, variant) runs in a fresh subprocess of this script (``--worker``), so its
+peak RSS (``VmHWM``: inputs included) is its own; inside it the variant runs
+``--repeat`` times and the median wall time is reported.  Every result except
+the floor's is checked against the directly assembled model in the same run.
+``--quick`` shrinks every case so that the suite finishes in seconds (CI).
+
+The JSON file holds ``{"machine": {...}, "rows": [...], "targets": [...]}``, each
+row ``{case, variant, seconds, peak_rss_mb, ratio_to_floor, ratio_to_dense, ...}``
+with the ratios as ``seconds / seconds_of_that_variant`` (``ratio_to_dense`` is
+null for MC, whose baseline is the per-trial ``loop``: see ``ratio_to_baseline``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "benchmarks")]  # benchmark this checkout
+
+import numpy as np  # noqa: E402
+
+from cases import TOLERANCE, HalfCarNoise, Size, TwoSubsystems  # noqa: E402
+
+#: Case -> (full size, quick size, default repeats, description).
+CASES: dict[str, tuple[Any, Any, int, str]] = {
+    "S": (Size(20, 3, 1000), Size(20, 3, 200), 7, "2 x 20 DoF, 3 interface DoFs"),
+    "M3": (Size(100, 3, 1000), Size(40, 3, 200), 5, "2 x 100 DoF, 3 interface DoFs"),
+    "M20": (Size(100, 20, 1000), Size(40, 20, 200), 5, "2 x 100 DoF, 20 interface DoFs"),
+    "L": (Size(400, 12, 1000, stream_mb=256, check_lines=8),
+          Size(100, 12, 100, stream_mb=2, check_lines=8), 3,
+          "2 x 400 DoF, 12 interface DoFs, full output streamed (couple_chunks, 256 MB)"),
+    "L-reduced": (Size(400, 12, 1000, reduced=4), Size(100, 12, 100, reduced=4), 5,
+                  "as L, output 8 DoFs x 8 DoFs (couple)"),
+    "MC": ((1000, 3000), (20, 300), 3,
+           "half-car, 1 % proportional noise, trials x lines, lm-fbs + jetmundsen"),
+}
+VARIANTS = {
+    "S": ("pipeline", "pipeline-frf", "dense", "floor"),
+    "M3": ("pipeline", "pipeline-frf", "dense", "floor"),
+    "M20": ("pipeline", "pipeline-frf", "dense", "floor"),
+    "L": ("pipeline", "dense", "floor"),
+    "L-reduced": ("pipeline", "dense", "floor"),
+    "MC": ("pipeline", "loop", "floor"),
+}
+BASELINE = {"MC": "loop"}
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def build(case: str, quick: bool) -> TwoSubsystems | HalfCarNoise:
+    """The prepared data of one case."""
+    full, small, _, _ = CASES[case]
+    size = small if quick else full
+    return HalfCarNoise(*size) if case == "MC" else TwoSubsystems(size)
+
+
+def size_label(case: str, quick: bool) -> str:
+    """Dimensions of a case as run, e.g. ``2x100 DoF, k=3, 1000 lines``."""
+    size = CASES[case][1 if quick else 0]
+    if case == "MC":
+        return f"{size[0]} trials x {size[1]} lines"
+    return f"2x{size.n_dof} DoF, k={size.n_interface}, {size.n_lines} lines"
+
+
+# ------------------------------------------------------------------- worker
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process in MB (1e6 bytes)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024 / 1e6
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6
+
+
+def reset_peak_rss() -> bool:
+    """Reset the peak RSS to the current RSS (Linux >= 4.0); False where unsupported."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        return False
+    return True
+
+
+def worker(case: str, quick: bool, repeat: int) -> list[dict[str, Any]]:
+    """Prepare one case, then run each variant ``repeat`` times and check its result.
+
+    The peak RSS of a variant is measured from the prepared case (inputs included):
+    it is reset before each variant where the kernel allows it, otherwise it is the
+    peak of the process so far (``peak_rss_reset`` says which).
+    """
+    data = build(case, quick)
+    rows = []
+    for variant, run in data.variants().items():
+        reset = reset_peak_rss()
+        seconds, result = [], None
+        for _ in range(repeat):
+            result = None  # never hold two outputs at once
+            start = time.perf_counter()
+            result = run()
+            seconds.append(time.perf_counter() - start)
+        peak = peak_rss_mb()
+        error = None if variant == "floor" else data.check(result)
+        result = None
+        rows.append({"case": case, "variant": variant, "seconds": statistics.median(seconds),
+                     "runs": seconds, "peak_rss_mb": peak, "peak_rss_reset": reset,
+                     "check_error": error,
+                     "check_passed": None if error is None else bool(error < TOLERANCE)})
+    return rows
+
+
+def skipped(case: str, quick: bool) -> dict[str, Any]:
+    """The dense recipe for the L cases: not run, its projected memory reported."""
+    size = CASES[case][1 if quick else 0]
+    n_total = 2 * size.n_dof
+    inputs = 2 * size.n_dof**2 * size.n_lines * 16
+    projected = (inputs + 3 * n_total**2 * size.n_lines * 16) / 1e6
+    return {"case": case, "variant": "dense", "seconds": None, "runs": [],
+            "peak_rss_mb": None, "projected_memory_mb": projected, "check_error": None,
+            "check_passed": None,
+            "note": f"skipped: needs ~{projected / 1e3:.1f} GB (inputs + 3 dense "
+                    f"{n_total}x{n_total}x{size.n_lines} complex arrays)"}
+
+
+# ------------------------------------------------------------------- driver
+def machine() -> dict[str, Any]:
+    """CPU, cores, memory, Python, numpy and BLAS of this machine."""
+    info: dict[str, Any] = {"platform": platform.platform(), "python": platform.python_version(),
+                            "numpy": np.__version__, "cpu_count": os.cpu_count(),
+                            "cores_available": len(os.sched_getaffinity(0))
+                            if hasattr(os, "sched_getaffinity") else os.cpu_count()}
+    cpuinfo, meminfo = Path("/proc/cpuinfo"), Path("/proc/meminfo")
+    if cpuinfo.exists():
+        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                 if line.startswith("model name")]
+        info["cpu"] = names[0] if names else platform.processor()
+    if meminfo.exists():
+        total_kb = int(meminfo.read_text().split("MemTotal:")[1].split()[0])
+        info["memory_gb"] = round(total_kb * 1024 / 1e9, 1)
+    config = np.show_config(mode="dicts")
+    blas = config.get("Build Dependencies", {}).get("blas", {})
+    info["blas"] = {key: blas.get(key) for key in ("name", "version", "openblas configuration")
+                    if blas.get(key)}
+    info["threads_env"] = {key: os.environ[key] for key in THREAD_VARIABLES
+                           if key in os.environ}
+    try:
+        import threadpoolctl
+        info["threadpools"] = [{key: pool.get(key) for key in
+                                ("internal_api", "version", "num_threads")}
+                               for pool in threadpoolctl.threadpool_info()]
+    except ImportError:
+        info["threadpools"] = "threadpoolctl not installed"
+    return info
+
+
+def measure(case: str, quick: bool, repeat: int, blas_threads: int) -> list[dict[str, Any]]:
+    """All variants of one case in a fresh subprocess, in the order of VARIANTS."""
+    command = [sys.executable, str(Path(__file__).resolve()), "--worker", case,
+               "--repeat", str(repeat)] + (["--quick"] if quick else [])
+    env = dict(os.environ)
+    if blas_threads:
+        env.update({key: str(blas_threads) for key in THREAD_VARIABLES})
+    done = subprocess.run(command, capture_output=True, text=True, check=False, env=env)
+    if done.returncode != 0:
+        raise RuntimeError(f"benchmark case {case} failed:\n{done.stderr}")
+    measured = {row["variant"]: row for row in json.loads(done.stdout.strip().splitlines()[-1])}
+    return [measured[v] if v in measured else skipped(case, quick) for v in VARIANTS[case]]
+
+
+def add_ratios(rows: list[dict[str, Any]]) -> None:
+    """``ratio_to_floor``, ``ratio_to_dense`` and ``ratio_to_baseline`` of each row."""
+    seconds = {(r["case"], r["variant"]): r["seconds"] for r in rows}
+
+    def ratio(row: dict[str, Any], other: str) -> float | None:
+        base = seconds.get((row["case"], other))
+        return None if row["seconds"] is None or not base else row["seconds"] / base
+
+    for row in rows:
+        row["ratio_to_floor"] = ratio(row, "floor")
+        row["ratio_to_dense"] = ratio(row, "dense")
+        row["baseline"] = BASELINE.get(row["case"], "dense")
+        row["ratio_to_baseline"] = ratio(row, row["baseline"])
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def table(rows: list[dict[str, Any]], quick: bool) -> str:
+    """The Markdown table of all rows."""
+    lines = ["| case | size | variant | seconds | peak RSS (MB) | / floor | / baseline "
+             "| check (max rel. error) |",
+             "|---|---|---|---:|---:|---:|---:|---|"]
+    for r in rows:
+        check = ("-" if r["check_error"] is None else
+                 f"{'ok' if r['check_passed'] else 'FAILED'} ({r['check_error']:.1e})")
+        baseline = _fmt(r["ratio_to_baseline"], ".3f")
+        if r["ratio_to_baseline"] is not None and r["variant"] != r["baseline"]:
+            baseline += f" ({r['baseline']})"
+        lines.append(
+            f"| {r['case']} | {size_label(r['case'], quick)} | {r['variant']} | "
+            f"{_fmt(r['seconds'], '.4f')} | {_fmt(r['peak_rss_mb'], '.0f')} | "
+            f"{_fmt(r['ratio_to_floor'], '.2f')} | {baseline} | "
+            f"{check if 'note' not in r else r['note']} |")
+    return "\n".join(lines)
+
+
+def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The done-when figures of issue 6, measured."""
+    get = {(r["case"], r["variant"]): r for r in rows}
+
+    def speedup(case: str, slow: str, fast: tuple[str, str] = ("", "pipeline")) -> float | None:
+        a, b = get.get((case, slow)), get.get((fast[0] or case, fast[1]))
+        return None if not a or not b or not a["seconds"] or not b["seconds"] \
+            else a["seconds"] / b["seconds"]
+
+    def floor_ratio(case: str) -> float | None:
+        row = get.get((case, "pipeline"))
+        return None if row is None else row["ratio_to_floor"]
+
+    l_rss = get.get(("L", "pipeline"), {}).get("peak_rss_mb")
+    found = [
+        ("M3 pipeline / floor <= 2.0", floor_ratio("M3"), lambda v: v <= 2.0),
+        ("M20 pipeline / floor <= 3.0", floor_ratio("M20"), lambda v: v <= 3.0),
+        ("M20 dense / pipeline >= 5", speedup("M20", "dense"), lambda v: v >= 5),
+        ("S dense / pipeline >= 3", speedup("S", "dense"), lambda v: v >= 3),
+        ("M3 dense / pipeline >= 3", speedup("M3", "dense"), lambda v: v >= 3),
+        ("L peak RSS < 6000 MB", l_rss, lambda v: v < 6000),
+        ("L pipeline / floor <= 2.5", floor_ratio("L"), lambda v: v <= 2.5),
+        ("L full / L-reduced >= 50", speedup("L", "pipeline", ("L-reduced", "pipeline")),
+         lambda v: v >= 50),
+        ("MC loop / pipeline >= 10", speedup("MC", "loop"), lambda v: v >= 10),
+    ]
+    return [{"target": name, "value": value, "met": None if value is None else bool(ok(value))}
+            for name, value, ok in found]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code (1 when a correctness check failed)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (seconds, for CI)")
+    parser.add_argument("--json", type=Path, help="write machine, rows and targets here")
+    parser.add_argument("--case", action="append", choices=list(CASES),
+                        help="run only this case (repeatable)")
+    parser.add_argument("--repeat", type=int, help="runs per variant (default per case)")
+    parser.add_argument("--blas-threads", type=int, default=1,
+                        help="BLAS threads of the benchmark processes (default 1; 0 keeps "
+                             "the environment's setting)")
+    parser.add_argument("--worker", metavar="CASE", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        print(json.dumps(worker(args.worker, args.quick, args.repeat or 1)))
+        return 0
+    info = machine()
+    info["blas_threads_of_benchmark"] = args.blas_threads or "environment default"
+    print("## Machine\n")
+    print("\n".join(f"- {key}: {value}" for key, value in info.items()))
+    rows = []
+    for case in args.case or list(CASES):
+        repeat = args.repeat or (2 if args.quick else CASES[case][2])
+        print(f"\n{case}: {CASES[case][3]} ({size_label(case, args.quick)})", flush=True)
+        for row in measure(case, args.quick, repeat, args.blas_threads):
+            rows.append(row)
+            print(f"  {row['variant']}: {_fmt(row['seconds'], '.4f')} s", flush=True)
+    add_ratios(rows)
+    found = targets(rows)
+    print("\n## Results" + (" (--quick sizes: not the issue's figures)" if args.quick else ""))
+    print("\n" + table(rows, args.quick) + "\n")
+    print("## Targets (issue 6)\n")
+    for t in found:
+        verdict = {True: "met", False: "MISSED", None: "not measured"}[t["met"]]
+        print(f"- {t['target']}: {_fmt(t['value'], '.3g')} -> {verdict}")
+    if args.json:
+        args.json.write_text(json.dumps({"machine": info, "quick": args.quick, "rows": rows,
+                                         "targets": found}, indent=2))
+    return 1 if any(r["check_passed"] is False for r in rows) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
