@@ -41,3 +41,19 @@ class SingularInterfaceError(PipelineError, ValueError):
 
 class IllConditionedInterfaceWarning(UserWarning):
     """The interface matrix is badly conditioned; results may amplify noise."""
+
+
+class DofLabelError(PipelineError, ValueError):
+    """A DoF label is not of the form ``"node:dir"`` (for example ``"22:+X"``)."""
+
+
+class ExportError(PipelineError, ValueError):
+    """An output cannot be written (it exists, or the format cannot hold the FRF)."""
+
+
+class IngestWarning(UserWarning):
+    """A file was read, but something in it was repaired, skipped or assumed."""
+
+
+class ExportWarning(UserWarning):
+    """A file was written, but the format could not hold everything exactly."""

@@ -1,0 +1,104 @@
+"""Reading and writing FRF files: the only code that knows file formats.
+
+:func:`read_frf` and :func:`write_frf` pick the format from the extension:
+
+=====================  ===================================  =========================
+extension              format                               module
+=====================  ===================================  =========================
+``.uff`` ``.unv``      UFF dataset 58 (ASCII; 58b on read)  :mod:`pipeline.io.uff`
+``.ufb``               UFF dataset 58b (binary)             :mod:`pipeline.io.uff`
+``.csv`` ``.txt``      tidy or wide CSV                     :mod:`pipeline.io.csv`
+``.parquet``           tidy Parquet                         :mod:`pipeline.io.parquet`
+=====================  ===================================  =========================
+
+Options are passed on to the format's reader or writer (for example
+``read_frf("x.csv", units="g/N")`` or ``write_frf(frf, "x.uff", binary=True)``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pipeline.errors import ExportError, IngestError
+from pipeline.frf import FRF
+from pipeline.io import csv, parquet, uff
+
+UFF_SUFFIXES = (".uff", ".unv", ".ufb")
+CSV_SUFFIXES = (".csv", ".txt")
+PARQUET_SUFFIXES = (".parquet",)
+SUFFIXES = UFF_SUFFIXES + CSV_SUFFIXES + PARQUET_SUFFIXES
+
+
+def file_format(path: str | Path) -> str:
+    """``"uff"``, ``"csv"`` or ``"parquet"`` from the extension (case-insensitive).
+
+    Raises
+    ------
+    IngestError
+        For any other extension.
+    """
+    suffix = Path(path).suffix.lower()
+    for name, suffixes in (("uff", UFF_SUFFIXES), ("csv", CSV_SUFFIXES),
+                           ("parquet", PARQUET_SUFFIXES)):
+        if suffix in suffixes:
+            return name
+    raise IngestError(f"{path}: unknown extension {suffix!r}; FRF files are "
+                      f"{', '.join(SUFFIXES)}")
+
+
+def read_frf(path: str | Path, **options: Any) -> FRF:
+    """Read an FRF file, format from the extension.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.uff``/``.unv``/``.ufb``, ``.csv``/``.txt`` or ``.parquet`` file.
+    **options
+        Passed to :func:`~pipeline.io.uff.read_uff`,
+        :func:`~pipeline.io.csv.read_csv` or
+        :func:`~pipeline.io.parquet.read_parquet`.
+
+    Raises
+    ------
+    IngestError
+        If the extension is unknown or the file cannot be read as an FRF.
+    """
+    readers = {"uff": uff.read_uff, "csv": csv.read_csv, "parquet": parquet.read_parquet}
+    return readers[file_format(path)](path, **options)
+
+
+def write_frf(frf: FRF, path: str | Path, **options: Any) -> Path:
+    """Write an FRF file atomically, format from the extension.
+
+    ``.ufb`` writes binary UFF (58b) unless ``binary=False`` is given; ``.uff``
+    and ``.unv`` write ASCII unless ``binary=True``.
+
+    Parameters
+    ----------
+    frf : FRF
+        The FRF to write.
+    path : str or Path
+        Output file.
+    **options
+        Passed to :func:`~pipeline.io.uff.write_uff`,
+        :func:`~pipeline.io.csv.write_csv` or
+        :func:`~pipeline.io.parquet.write_parquet` (all take ``overwrite=``).
+
+    Raises
+    ------
+    ExportError
+        If the extension is unknown, the file exists (without ``overwrite=True``)
+        or the format cannot hold the FRF.
+    """
+    try:
+        name = file_format(path)
+    except IngestError as err:
+        raise ExportError(str(err)) from err
+    if name == "uff":
+        options.setdefault("binary", Path(path).suffix.lower() == ".ufb")
+    writers = {"uff": uff.write_uff, "csv": csv.write_csv, "parquet": parquet.write_parquet}
+    return writers[name](frf, path, **options)
+
+
+__all__ = ["SUFFIXES", "file_format", "read_frf", "write_frf"]

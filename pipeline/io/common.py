@@ -1,0 +1,262 @@
+"""What every reader and writer shares: entries, assembly, checks, kinds, targets.
+
+Readers turn a file into :class:`Entry` objects, one per (output, input) FRF
+entry, and :func:`assemble` builds the FRF matrix from them.  Assembly never
+fills a gap: a duplicate entry, an entry on another frequency axis or a missing
+(output, input) combination is an :class:`~pipeline.errors.IngestError` that
+lists every such problem of the file at once.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import ExportError, ExportWarning, IngestError, IngestWarning
+from pipeline.frf import FRF, KIND_ORDER, Kind
+
+#: Relative tolerance for two entries to share a frequency axis.
+AXIS_RTOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Entry:
+    """One FRF entry read from a file, before assembly.
+
+    Parameters
+    ----------
+    output, input : str
+        DoF labels of the response and the excitation.
+    frequency : ndarray, shape (n_freq,)
+        Frequency lines in Hz.
+    values : ndarray, shape (n_freq,)
+        Complex values in SI units (FRF) or real values in 0..1 (coherence).
+    where : str
+        Where it came from, for messages (``"record 3"``, ``"column 'H11'"``).
+    """
+
+    output: str
+    input: str
+    frequency: np.ndarray
+    values: np.ndarray
+    where: str
+
+
+def warn(message: str) -> None:
+    """Emit an :class:`~pipeline.errors.IngestWarning`."""
+    warnings.warn(message, IngestWarning, stacklevel=3)
+
+
+def warn_export(message: str) -> None:
+    """Emit an :class:`~pipeline.errors.ExportWarning`."""
+    warnings.warn(message, ExportWarning, stacklevel=3)
+
+
+def refuse(source: str | Path, what: str, problems: Sequence[str]) -> IngestError:
+    """An :class:`IngestError` listing every problem of one file."""
+    lines = "\n".join(f"  - {problem}" for problem in problems)
+    return IngestError(f"{source}: {what}:\n{lines}")
+
+
+def nonfinite_problem(frequency: np.ndarray, values: np.ndarray, where: str) -> str | None:
+    """Message for NaN/Inf values, naming the first bad line, or None if all finite.
+
+    Parameters
+    ----------
+    frequency : ndarray, shape (n_freq,)
+        Frequency lines in Hz (used in the message).
+    values : ndarray, shape (n_freq,)
+        Values to check.
+    where : str
+        Where the values came from (``"record 3"``).
+    """
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size == 0:
+        return None
+    first = int(bad[0])
+    return (f"{where}: {bad.size} non-finite value(s) (NaN/Inf), first at line {first} "
+            f"({frequency[first]:g} Hz); expected finite numbers: re-export the data or "
+            "cut the frequency range to exclude those lines")
+
+
+def axis_problem(frequency: np.ndarray, where: str) -> str | None:
+    """Message if a frequency axis is empty, not finite or not strictly increasing."""
+    if frequency.size == 0:
+        return f"{where}: no frequency lines"
+    if not np.all(np.isfinite(frequency)):
+        bad = int(np.flatnonzero(~np.isfinite(frequency))[0])
+        return f"{where}: frequency line {bad} is {frequency[bad]}; expected finite values in Hz"
+    steps = np.diff(frequency)
+    if np.any(steps <= 0):
+        bad = int(np.flatnonzero(steps <= 0)[0])
+        return (f"{where}: frequency is not strictly increasing: line {bad + 1} "
+                f"({frequency[bad + 1]:g} Hz) follows line {bad} ({frequency[bad]:g} Hz); "
+                "expected one value per line in increasing order")
+    return None
+
+
+def _same_axis(a: np.ndarray, b: np.ndarray) -> bool:
+    scale = max(float(np.max(np.abs(a))), np.finfo(float).tiny)
+    return a.size == b.size and bool(np.all(np.abs(a - b) <= AXIS_RTOL * scale))
+
+
+def _span(frequency: np.ndarray) -> str:
+    return f"{frequency.size} lines, {frequency[0]:g}-{frequency[-1]:g} Hz"
+
+
+def _duplicates(entries: Sequence[Entry]) -> list[str]:
+    problems = []
+    seen: dict[tuple[str, str], str] = {}
+    for entry in entries:
+        key = (entry.output, entry.input)
+        if key in seen:
+            problems.append(f"{entry.where} repeats response {key[0]}, reference {key[1]} of "
+                            f"{seen[key]}; expected one entry per pair: remove one")
+        else:
+            seen[key] = entry.where
+    return problems
+
+
+def _axis_mismatches(entries: Sequence[Entry]) -> list[str]:
+    first = entries[0]
+    return [f"{entry.where} is on another frequency axis ({_span(entry.frequency)}) than "
+            f"{first.where} ({_span(first.frequency)}); split the file or resample"
+            for entry in entries[1:] if not _same_axis(entry.frequency, first.frequency)]
+
+
+def _missing(entries: Sequence[Entry], outputs: list[str], inputs: list[str]) -> list[str]:
+    pairs = {(entry.output, entry.input) for entry in entries}
+    missing = [f"(response {o}, reference {i})" for o in outputs for i in inputs
+               if (o, i) not in pairs]
+    if not missing:
+        return []
+    return [f"{len(missing)} (response, reference) combination(s) missing from the "
+            f"{len(outputs)} x {len(inputs)} matrix: {', '.join(missing)}; an FRF matrix "
+            "needs every combination (missing ones are not zero-filled): supply them or "
+            "remove the incomplete rows/columns"]
+
+
+def _stack(entries: Sequence[Entry], outputs: list[str], inputs: list[str],
+           dtype: type) -> np.ndarray:
+    n_freq = entries[0].frequency.size
+    rows = np.array([outputs.index(entry.output) for entry in entries])
+    cols = np.array([inputs.index(entry.input) for entry in entries])
+    matrix = np.full((n_freq, len(outputs), len(inputs)), np.nan, dtype=dtype)
+    matrix[:, rows, cols] = np.stack([entry.values for entry in entries], axis=1)
+    return matrix
+
+
+def _coherence(entries: Sequence[Entry], coherence: Sequence[Entry], outputs: list[str],
+               inputs: list[str], source: str) -> np.ndarray | None:
+    pairs = {(entry.output, entry.input) for entry in entries}
+    used = [entry for entry in coherence if (entry.output, entry.input) in pairs
+            and _same_axis(entry.frequency, entries[0].frequency)]
+    unused = [entry.where for entry in coherence if entry not in used]
+    if unused:
+        warn(f"{source}: coherence in {', '.join(unused)} matches no FRF entry (same pair and "
+             "frequency axis) and was ignored")
+    if not used:
+        return None
+    if len(used) < len(entries):
+        warn(f"{source}: coherence is given for {len(used)} of {len(entries)} FRF entries; "
+             "the others are NaN (not measured)")
+    return _stack(used, outputs, inputs, np.float64)
+
+
+def assemble(entries: Sequence[Entry], *, source: str | Path, kind: Kind, name: str,
+             metadata: Mapping[str, Any], coherence: Sequence[Entry] = ()) -> FRF:
+    """Build one FRF matrix from its entries.
+
+    Parameters
+    ----------
+    entries : sequence of Entry
+        FRF entries; outputs and inputs keep their order of first appearance.
+    source : str or Path
+        File named in messages.
+    kind, name, metadata
+        Passed to :class:`~pipeline.frf.FRF`.
+    coherence : sequence of Entry, optional
+        Coherence entries (real, 0..1) attached to the FRF entries of the same
+        pair; pairs without one get NaN.
+
+    Raises
+    ------
+    IngestError
+        Listing every duplicate entry, entry on another frequency axis and
+        missing (output, input) combination.
+    """
+    if not entries:
+        raise IngestError(f"{source}: no FRF entries to assemble")
+    outputs = list(dict.fromkeys(entry.output for entry in entries))
+    inputs = list(dict.fromkeys(entry.input for entry in entries))
+    problems = (_duplicates(entries) + _duplicates(coherence) + _axis_mismatches(entries)
+                + _missing(entries, outputs, inputs))
+    if problems:
+        raise refuse(source, "cannot assemble an FRF matrix", problems)
+    return FRF(entries[0].frequency, _stack(entries, outputs, inputs, np.complex128),
+               tuple(outputs), tuple(inputs), kind=kind, name=name,
+               coherence=_coherence(entries, coherence, outputs, inputs, str(source)),
+               metadata=metadata)
+
+
+def resolve_kind(claims: Iterable[tuple[str, str | None]],
+                 where: str) -> tuple[Kind, str, str | None]:
+    """Pick the FRF kind from sources in order of precedence.
+
+    Parameters
+    ----------
+    claims : iterable of (source, kind or None)
+        For example ``[("kind option", None), ("unit label '(m/s)/N'", "mobility"),
+        ("axis label 'Receptance'", "receptance")]``; the first non-None kind is used.
+    where : str
+        Named in messages (``"record 0"``).
+
+    Returns
+    -------
+    kind : str
+        The kind used.
+    source : str
+        The source it came from.
+    contradiction : str or None
+        A message for the caller to warn with when other sources disagree.
+
+    Raises
+    ------
+    IngestError
+        If no source tells the kind, or the chosen kind is not a known one.
+    """
+    known = [(source, kind) for source, kind in claims if kind is not None]
+    if not known:
+        raise IngestError(
+            f"{where}: cannot tell the FRF kind (no specific data type, unit or label says "
+            "receptance, mobility or accelerance); pass kind='receptance', 'mobility' or "
+            "'accelerance'"
+        )
+    used_source, used = known[0]
+    if used not in KIND_ORDER:
+        raise IngestError(f"{where}: kind must be one of {sorted(KIND_ORDER)}, got {used!r}")
+    others = [f"the {source} says {kind}" for source, kind in known[1:] if kind != used]
+    contradiction = (f"{where}: {'; '.join(others)}, but the {used_source} says {used}; "
+                     f"using {used} from the {used_source}") if others else None
+    return used, used_source, contradiction  # type: ignore[return-value]
+
+
+def prepare_target(path: str | Path, *, overwrite: bool) -> Path:
+    """Check that ``path`` may be written.
+
+    Raises
+    ------
+    ExportError
+        If it exists and ``overwrite`` is false, or is a directory.
+    """
+    target = Path(path)
+    if target.is_dir():
+        raise ExportError(f"{target} is a directory; give a file name to write")
+    if target.exists() and not overwrite:
+        raise ExportError(f"{target} exists; pass overwrite=True (--overwrite) to replace it")
+    return target
