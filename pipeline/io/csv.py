@@ -85,11 +85,10 @@ def _split_header(text: str, skiprows: int) -> tuple[dict[str, str], str]:
     return meta, "".join(lines)
 
 
-def _frame(body: str, source: Path, *, delimiter: str | None, header: bool,
-           decimal: str) -> pd.DataFrame:
+def _frame(body: str, source: Path, *, delimiter: str | None, header: bool) -> pd.DataFrame:
     try:
         frame = pd.read_csv(io.StringIO(body), sep=r"\s+" if delimiter is None else delimiter,
-                            header=0 if header else None, dtype=str, decimal=decimal,
+                            header=0 if header else None, dtype=str, keep_default_na=False,
                             skipinitialspace=True, engine="python" if delimiter is None else "c")
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as err:
         raise IngestError(f"{source}: pandas cannot parse it as CSV ({err}); check delimiter=, "
@@ -108,7 +107,7 @@ def _numbers(frame: pd.DataFrame, column: Any, source: Path, decimal: str) -> np
     bad = np.flatnonzero(np.isnan(numbers) & ~text.str.lower().isin(["nan", "-nan", "+nan"]))
     if bad.size:
         cell = frame[column].iloc[int(bad[0])]
-        shown = "an empty cell" if pd.isna(cell) else repr(cell)
+        shown = "an empty cell" if cell == "" else repr(cell)
         raise IngestError(f"{source}: column {column!r}, data row {int(bad[0])}: {shown} is "
                           "not a number; check delimiter= and decimal=")
     return numbers
@@ -180,10 +179,13 @@ def _wide_entries(frame: pd.DataFrame, source: Path, *, values: ValueFormat,
     entries = []
     problems = [axis_problem(axis, "frequency column")]
     for output, input_, chunk in _groups(columns, values, dofs, source):
-        data = _entry_values(frame, chunk, values, source, decimal) * factor
+        data = _entry_values(frame, chunk, values, source, decimal)
         where = f"column(s) {chunk}"
-        problems.append(nonfinite_problem(axis, data, where))
-        entries.append(Entry(output, input_, axis, data, where))
+        problem = nonfinite_problem(axis, data, where)
+        if problem:
+            problems.append(problem)
+        else:
+            entries.append(Entry(output, input_, axis, data * factor, where))
     found = [problem for problem in problems if problem]
     if found:
         raise refuse(source, "cannot read its FRF columns", found)
@@ -250,7 +252,7 @@ def read_csv(path: str | Path, *, layout: Layout | None = None, delimiter: str |
     """
     source = Path(path)
     meta, body = _split_header(_text(source, encoding), skiprows)
-    frame = _frame(body, source, delimiter=delimiter, header=header, decimal=decimal)
+    frame = _frame(body, source, delimiter=delimiter, header=header)
     chosen, factor, kind_source = _kind_and_factor(source, meta, kind, units)
     tidy = set(TIDY_COLUMNS) <= set(frame.columns)
     layout = layout or ("tidy" if tidy else "wide")
