@@ -25,8 +25,8 @@ from pipeline.frf import FRF
 METHODS = ("lm-fbs", "jetmundsen")
 #: Interface condition number above which a warning is issued.
 ILL_CONDITIONED = 1e8
-#: Above this the interface matrix is numerically singular.
-SINGULAR = 1.0 / np.finfo(np.float64).eps
+#: Above this the interface matrix is numerically singular (fewer than ~3 digits left).
+SINGULAR = 1e-3 / np.finfo(np.float64).eps
 DEFAULT_MEMORY_BUDGET_MB = 512.0
 
 
