@@ -6,28 +6,27 @@ import argparse
 import logging
 import sys
 from collections.abc import Sequence
-from importlib.resources import files
 from pathlib import Path
 
 from pipeline import __version__
 from pipeline.errors import PipelineError
+from pipeline.resources import data_path
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
 
 def default_config() -> Path:
     """The built-in paper study, ``data/half_car.toml``."""
-    return Path(str(files("pipeline.data").joinpath("half_car.toml")))
+    return data_path("half_car.toml")
 
 
 def _run(args: argparse.Namespace) -> int:
     from pipeline.config import load_config
-    from pipeline.study import prepare, run, write_outputs
+    from pipeline.study import existing_outputs, prepare, run, write_outputs
 
     config = load_config(args.config or default_config())
     plan = prepare(config)
     out_dir = Path(args.out) if args.out else Path("reports") / config.study.name
-    from pipeline.study import existing_outputs
     if existing_outputs(out_dir) and not args.overwrite:
         raise PipelineError(f"{out_dir} already holds a run; pass --overwrite or choose "
                             "another --out")

@@ -62,10 +62,12 @@ class Report:
                   caption: str = "") -> Report:
         """A table; floats are shown with 6 significant digits."""
         def cell(value: object) -> str:
-            return html.escape(f"{value:.6g}" if isinstance(value, float) else str(value))
+            if isinstance(value, int | float):
+                return f'<td class="num">{html.escape(f"{value:.6g}")}</td>'
+            return f"<td>{html.escape(str(value))}</td>"
 
         head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-        body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in row) + "</tr>"
+        body = "".join("<tr>" + "".join(cell(v) for v in row) + "</tr>"
                        for row in rows)
         cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
         self._current().parts.append(f"<table>{cap}<thead><tr>{head}</tr></thead>"
