@@ -1,0 +1,1 @@
+"""File formats: the only code that knows UFF, CSV and Parquet (plus atomic writes)."""

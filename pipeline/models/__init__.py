@@ -1,0 +1,1 @@
+"""Analytic modules: the lumped-parameter builder and the paper's half-car modules."""

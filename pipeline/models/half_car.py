@@ -24,6 +24,19 @@ def _param(unit: str, description: str, *, default: float | None = None) -> Any:
     return field(default=default, metadata=metadata)
 
 
+#: Parameters that must be strictly positive (the others may be zero).
+POSITIVE = frozenset({"m_s", "L_f", "L_r", "m_uf", "m_ur"})
+
+
+def _value_problems(key: str, value: Any, unit: str, source: str) -> list[str]:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return [f"{source}: parameter {key!r} must be a number in {unit}, got {value!r}"]
+    if value < 0 or (value == 0 and key in POSITIVE):
+        bound = "positive" if key in POSITIVE else "non-negative"
+        return [f"{source}: parameter {key!r} = {value} must be {bound}"]
+    return []
+
+
 @dataclass(frozen=True)
 class HalfCarParameters:
     """Physical parameters of the half-car (SI units, see each field's metadata)."""
@@ -57,19 +70,12 @@ class HalfCarParameters:
         known = {f.name: f for f in fields(cls)}
         problems = [f"{source}: unknown parameter {key!r}; known: {sorted(known)}"
                     for key in merged if key not in known]
-        required = [f.name for f in fields(cls) if f.name != "m_d"]
         problems += [f"{source}: missing parameter {key!r} "
                      f"({known[key].metadata['description']}, {known[key].metadata['unit']})"
-                     for key in required if key not in merged]
+                     for key in known if key != "m_d" and key not in merged]
         for key, value in merged.items():
-            if key not in known:
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                problems.append(f"{source}: parameter {key!r} must be a number "
-                                f"in {known[key].metadata['unit']}, got {value!r}")
-            elif value < 0 or (value == 0 and key in ("m_s", "L_f", "L_r", "m_uf", "m_ur")):
-                problems.append(f"{source}: parameter {key!r} = {value} must be "
-                                f"{'positive' if key in ('m_s', 'L_f', 'L_r', 'm_uf', 'm_ur') else 'non-negative'}")
+            if key in known:
+                problems += _value_problems(key, value, known[key].metadata["unit"], source)
         if problems:
             raise ConfigError("\n".join(problems))
         return cls(**{key: float(value) for key, value in merged.items()})

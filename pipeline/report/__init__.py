@@ -1,0 +1,1 @@
+"""The self-contained HTML report: builder, figures and the validation report."""
