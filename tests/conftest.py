@@ -1,4 +1,4 @@
-"""Shared fixtures: the real files under tests/data and small synthetic FRFs."""
+"""Shared fixtures: the paper's parameter set and frequency axis; real files and FRFs."""
 
 from __future__ import annotations
 
@@ -8,15 +8,29 @@ import numpy as np
 import pytest
 
 from pipeline.frf import FRF
+from pipeline.models.half_car import HalfCarParameters
 
-DATA = Path(__file__).parent / "data"
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "data"
+#: Real files copied from ../shared/data/real (see tests/data/LICENSES.md).
+REAL = Path(__file__).resolve().parent / "data"
 
 
 def real(name: str) -> Path:
-    """Path of a real file copied from ../shared/data/real (see tests/data/LICENSES.md)."""
-    path = DATA / name
+    """Path of a real test file, e.g. ``real("pyuff/measurement.uff")``."""
+    path = REAL / name
     assert path.is_file(), path
     return path
+
+
+@pytest.fixture(scope="session")
+def paper() -> HalfCarParameters:
+    return HalfCarParameters.from_toml(DATA / "parameters" / "paper.toml")
+
+
+@pytest.fixture(scope="session")
+def axis() -> np.ndarray:
+    return np.linspace(0.05, 30.0, 3000)
 
 
 @pytest.fixture

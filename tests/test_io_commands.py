@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import DATA, real
+from tests.conftest import REAL, real
 from pipeline.errors import DimensionError, ExportError, IngestError
 from pipeline.frf import FRF
 from pipeline.io import file_format, read_frf, write_frf
 from pipeline.io.commands import INSPECT_COLUMNS, convert_file, inspect_files
-from test_io_uff import LOADS, REFUSED
+from tests.real_files import LOADS, REFUSED
 
 
 @pytest.mark.parametrize("suffix", [".uff", ".unv", ".ufb", ".csv", ".parquet"])
@@ -33,7 +33,7 @@ def test_unknown_extension(tmp_path: Path, random_frf: FRF) -> None:
 
 
 def test_inspect_every_real_file() -> None:
-    paths = sorted(DATA.rglob("*.u*"))
+    paths = sorted(REAL.rglob("*.u*"))
     table, messages = inspect_files(paths)
     assert list(table.columns) == list(INSPECT_COLUMNS)
     assert sorted(table.attrs["refused"]) == sorted(str(real(name)) for name in REFUSED)

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import real
+from tests.conftest import real
 from pipeline.errors import ExportError, ExportWarning, IngestError, IngestWarning
 from pipeline.frf import FRF
 from pipeline.io.csv import read_csv, read_csv_files, write_csv

@@ -9,7 +9,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import real
+from tests.conftest import real
 from pipeline.errors import ExportError, IngestError, IngestWarning
 from pipeline.frf import FRF
 from pipeline.io.parquet import read_parquet, write_parquet

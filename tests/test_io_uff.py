@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 import pyuff
 
-from conftest import DATA, real
+from tests.conftest import REAL, real
+from tests.real_files import CSV_COMPANIONS, LOADS, REFUSED
 from pipeline.errors import ExportError, ExportWarning, IngestError, IngestWarning
 from pipeline.frf import FRF
 from pipeline.io.commands import convert_file
@@ -52,54 +53,6 @@ def pairs(numbers: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- real files
-#: file -> (outputs, inputs, kind, lines, first Hz, last Hz, warning topics)
-LOADS = {
-    "ufffiles_jl/dataset58_ufb.ufb": (("1:+X", "1:+Y"), ("22:+X",), "accelerance", 801, 0.0,
-                                      200.0, ()),
-    "ufffiles_jl/dataset58_FRF.unv": (("1:+Z",), ("56:+Z",), "mobility", 1600, 0.0, 799.5,
-                                      ("entity names", "sign flipped", "zero padding",
-                                       "kind contradictions")),
-    "ufffiles_jl/dataset58_case1_ascii.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 0.0,
-                                              200.0, ("interleaved",)),
-    "ufffiles_jl/dataset58_case1_binary.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 0.0,
-                                               200.0, ("interleaved",)),
-    "ufffiles_jl/dataset58_case2_ascii.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 10.0,
-                                              997.128, ("interleaved",)),
-    "ufffiles_jl/dataset58_case2_binary.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 10.0,
-                                               997.128, ("interleaved",)),
-    "ufffiles_jl/dataset58_case3_ascii.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 0.0,
-                                              200.0, ()),
-    "ufffiles_jl/dataset58_case3_binary.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 0.0,
-                                               200.0, ()),
-    "ufffiles_jl/dataset58_case4_ascii.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 10.0,
-                                              1000.0, ()),
-    "ufffiles_jl/dataset58_case4_binary.unv": (("1:+X",), ("22:+X",), "accelerance", 801, 10.0,
-                                               1000.0, ()),
-    "pyuff/measurement.uff": (("1:+X",), ("1:+X", "2:+X", "3:+X"), "accelerance", 1001, 0.0,
-                              1000.0, ()),
-}
-#: file -> fragments the refusal must contain (besides the file name)
-REFUSED = {
-    "pyuff/Sample_UFF58_ascii.uff": ("no FRF records", "0 (dataset 58: time response)"),
-    "pyuff/Sample_UFF58b_bin.uff": ("no FRF records", "0 (dataset 58: time response)"),
-    "pyuff/binary8byte.uff": ("no FRF records", "0 (dataset 58: time response)"),
-    "pyuff/TestLab_161_164_18_15_82.uff": ("no FRF records", "0 (dataset 151: header)",
-                                           "1 (dataset 164: units)", "6 (dataset 82"),
-    "pyuff/non_ascii_header.uff": ("record 0: response has no DoF", "entity name 'NONE'",
-                                   "dof_labels={0:"),
-    "pyuff/sample_dataset58_psd.uff": ("no FRF records", "0 (dataset 58: PSD)"),
-    "ufffiles_jl/dataset151_164.unv": ("no FRF records", "1 (dataset 164: units)"),
-    "ufffiles_jl/dataset151_bad_format.unv": ("no FRF records", "0 (dataset 151: header)"),
-    "ufffiles_jl/dataset55.unv": ("no FRF records", "0 (dataset 55: data at nodes)"),
-    "ufffiles_jl/dataset55_bad_format.unv": ("no FRF records", "0 (dataset 55: data at nodes)"),
-    "ufffiles_jl/dataset58_coh.unv": ("no FRF records", "0 (dataset 58: coherence)"),
-    "ufffiles_jl/dataset58_spectrum.unv": ("no FRF records", "0 (dataset 58: spectrum)"),
-    "ufffiles_jl/dataset58_time.unv": ("no FRF records", "0 (dataset 58: time response)"),
-    "ufffiles_jl/unsupported_dataset.unv": ("no FRF records", "1 (dataset 1859: unsupported"),
-}
-CSV_COMPANIONS = {f"pyuff/meas_point_{i}.txt" for i in (1, 2, 3)}  # see test_io_csv.py
-
-
 def read_warned(path: Path, topics: tuple[str, ...], **options: object) -> FRF:
     """read_uff, checking it warns exactly once per expected topic."""
     if not topics:
@@ -114,7 +67,7 @@ def read_warned(path: Path, topics: tuple[str, ...], **options: object) -> FRF:
 
 
 def test_every_real_file_is_covered() -> None:
-    files = {str(p.relative_to(DATA)) for p in DATA.rglob("*") if p.is_file()}
+    files = {str(p.relative_to(REAL)) for p in REAL.rglob("*") if p.is_file()}
     assert files - {"LICENSES.md"} == set(LOADS) | set(REFUSED) | CSV_COMPANIONS
 
 

@@ -1,4 +1,4 @@
-"""Reading and writing FRF files: the only code that knows file formats.
+"""File formats: the only code that knows UFF, CSV and Parquet (plus atomic writes).
 
 :func:`read_frf` and :func:`write_frf` pick the format from the extension:
 
