@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -40,6 +41,66 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report_warnings(caught: Sequence[warnings.WarningMessage]) -> None:
+    for warning in caught:
+        print(f"grcfbs: warning: {warning.message}", file=sys.stderr)
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from pipeline.io.commands import inspect_files
+
+    table, messages = inspect_files(args.files)
+    shown = table if len(args.files) > 1 else table.drop(columns="file")
+    print(shown.to_string(index=False, na_rep="", float_format=lambda v: f"{v:g}"))
+    for message in messages:
+        kind = "" if message.startswith("refused: ") else "warning: "
+        print(f"grcfbs: {kind}{message}", file=sys.stderr)
+    return EXIT_BAD_INPUT if table.attrs["refused"] else EXIT_OK
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from pipeline.io import file_format
+    from pipeline.io.commands import convert_file
+
+    options = {}
+    if args.precision is not None:
+        if file_format(args.output) != "uff":
+            raise PipelineError(f"--precision applies to UFF outputs only, not {args.output}")
+        options["precision"] = args.precision
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            frf = convert_file(args.input, args.output, kind=args.kind,
+                               overwrite=args.overwrite, drop_zero_hz=args.drop_zero_hz,
+                               **options)
+        finally:
+            _report_warnings(caught)
+    print(f"{args.output}: {frf.kind}, {len(frf.outputs)} x {len(frf.inputs)}, "
+          f"{frf.frequency.size} lines, {frf.frequency[0]:g}-{frf.frequency[-1]:g} Hz")
+    return EXIT_OK
+
+
+def _add_file_commands(commands: argparse._SubParsersAction) -> None:
+    inspect_parser = commands.add_parser(
+        "inspect", help="list the records of FRF files (UFF, CSV, Parquet) and their problems")
+    inspect_parser.add_argument("files", nargs="+", help="files to inspect")
+    inspect_parser.set_defaults(handler=_inspect)
+    convert_parser = commands.add_parser(
+        "convert", help="convert an FRF file; formats from the extensions (.uff .unv .ufb "
+        ".csv .parquet)")
+    convert_parser.add_argument("input", help="FRF file to read")
+    convert_parser.add_argument("output", help="file to write (.ufb: binary UFF)")
+    convert_parser.add_argument("--kind", choices=("receptance", "mobility", "accelerance"),
+                                help="convert to this kind")
+    convert_parser.add_argument("--drop-zero-hz", action="store_true",
+                                help="drop a 0 Hz line (needed to convert towards receptance)")
+    convert_parser.add_argument("--precision", choices=("double", "single"),
+                                help="UFF output precision (default double)")
+    convert_parser.add_argument("--overwrite", action="store_true",
+                                help="replace an existing output file")
+    convert_parser.set_defaults(handler=_convert)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of the ``grcfbs`` command."""
     parser = argparse.ArgumentParser(
@@ -56,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     run_parser.add_argument("--overwrite", action="store_true",
                             help="replace the outputs of a previous run in the folder")
     run_parser.set_defaults(handler=_run)
+    _add_file_commands(commands)
     return parser
 
 
