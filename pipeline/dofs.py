@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 from pipeline.errors import DofLabelError
 
@@ -99,6 +100,7 @@ def format_dof(node: int, direction: str, sign: int = 1) -> str:
     return str(Dof(node, direction.upper(), sign))
 
 
+@lru_cache(maxsize=4096)
 def from_uff(node: int, direction: int) -> Dof:
     """DoF from UFF node and direction fields (direction ``+-1..6``).
 

@@ -278,12 +278,15 @@ class FRF:
             raise DimensionError(
                 f"{source}: missing columns {missing}; a tidy FRF table needs {list(TIDY_COLUMNS)}"
             )
-        outputs = tuple(pd.unique(table["output"]))
-        inputs = tuple(pd.unique(table["input"]))
-        frequency = np.sort(pd.unique(table["frequency_hz"]).astype(np.float64))
-        keys = table[["frequency_hz", "output", "input"]]
-        if keys.duplicated().any():
-            first = keys[keys.duplicated()].iloc[0]
+        out_codes, outputs = pd.factorize(table["output"], use_na_sentinel=False)
+        in_codes, inputs = pd.factorize(table["input"], use_na_sentinel=False)
+        frequency, f_codes = np.unique(table["frequency_hz"].to_numpy(np.float64),
+                                       return_inverse=True)
+        cell = (f_codes * len(outputs) + out_codes) * len(inputs) + in_codes
+        repeated = np.ones(cell.size, dtype=bool)
+        repeated[np.unique(cell, return_index=True)[1]] = False
+        if repeated.any():
+            first = table.iloc[int(np.flatnonzero(repeated)[0])]
             raise DimensionError(
                 f"{source}: duplicate row for frequency {first['frequency_hz']} Hz, "
                 f"output {first['output']!r}, input {first['input']!r}"
@@ -295,11 +298,9 @@ class FRF:
                 f"{len(outputs)} outputs x {len(inputs)} inputs; some (output, input, "
                 "frequency) combinations are missing"
             )
-        order = table.assign(
-            _f=np.searchsorted(frequency, table["frequency_hz"].to_numpy(np.float64)),
-            _o=table["output"].map({k: i for i, k in enumerate(outputs)}),
-            _i=table["input"].map({k: i for i, k in enumerate(inputs)}),
-        ).sort_values(["_f", "_o", "_i"])
-        values = (order["real"].to_numpy(np.float64) + 1j * order["imag"].to_numpy(np.float64))
+        values = np.empty(expected, dtype=np.complex128)
+        values[cell] = (table["real"].to_numpy(np.float64)
+                        + 1j * table["imag"].to_numpy(np.float64))
+        outputs, inputs = tuple(outputs), tuple(inputs)
         return cls(frequency, values.reshape(frequency.size, len(outputs), len(inputs)),
                    outputs, inputs, kind=kind, name=name)

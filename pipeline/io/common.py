@@ -101,8 +101,13 @@ def axis_problem(frequency: np.ndarray, where: str) -> str | None:
 
 
 def _same_axis(a: np.ndarray, b: np.ndarray) -> bool:
-    scale = max(float(np.max(np.abs(a))), np.finfo(float).tiny)
-    return a.size == b.size and bool(np.all(np.abs(a - b) <= AXIS_RTOL * scale))
+    return a.size == b.size and bool(np.all(_axis_offsets(a, b[None, :]) == 0))
+
+
+def _axis_offsets(reference: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Per row of ``axes`` (n, n_freq): 1 where it differs from ``reference``, else 0."""
+    scale = max(float(np.max(np.abs(reference))), np.finfo(float).tiny)
+    return np.any(np.abs(axes - reference) > AXIS_RTOL * scale, axis=1).astype(int)
 
 
 def _span(frequency: np.ndarray) -> str:
@@ -124,9 +129,14 @@ def _duplicates(entries: Sequence[Entry]) -> list[str]:
 
 def _axis_mismatches(entries: Sequence[Entry]) -> list[str]:
     first = entries[0]
+    same_size = [e for e in entries[1:] if e.frequency.size == first.frequency.size]
+    offsets = (_axis_offsets(first.frequency, np.stack([e.frequency for e in same_size]))
+               if same_size else [])
+    differ = {id(e) for e, offset in zip(same_size, offsets) if offset}
     return [f"{entry.where} is on another frequency axis ({_span(entry.frequency)}) than "
             f"{first.where} ({_span(first.frequency)}); split the file or resample"
-            for entry in entries[1:] if not _same_axis(entry.frequency, first.frequency)]
+            for entry in entries[1:]
+            if entry.frequency.size != first.frequency.size or id(entry) in differ]
 
 
 def _missing(entries: Sequence[Entry], outputs: list[str], inputs: list[str]) -> list[str]:

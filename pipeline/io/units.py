@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 from pipeline.errors import IngestError
 
@@ -136,6 +137,7 @@ def is_empty_unit(text: str | None) -> bool:
     return text is None or text.strip().lower() in _EMPTY
 
 
+@lru_cache(maxsize=256)
 def parse_unit(text: str) -> Unit:
     """Parse a unit string such as ``"(m/s^2)/N"``, ``"m/s²/N"`` or ``"g/lbf"``.
 
@@ -149,6 +151,7 @@ def parse_unit(text: str) -> Unit:
     return _Parser(text).parse()
 
 
+@lru_cache(maxsize=256)
 def frf_unit(text: str) -> tuple[str, float]:
     """Kind and SI factor of an FRF unit string.
 
