@@ -80,6 +80,17 @@ def _convert(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _synth(args: argparse.Namespace) -> int:
+    from pipeline.synth import synthesize
+
+    config = args.config or data_path("half_car_from_files.toml")
+    out_dir = Path(args.out) if args.out else Path(config).parent
+    for path in synthesize(config, out_dir, noise=args.noise, seed=args.seed,
+                           precision=args.precision, overwrite=args.overwrite):
+        print(path)
+    return EXIT_OK
+
+
 def _add_file_commands(commands: argparse._SubParsersAction) -> None:
     inspect_parser = commands.add_parser(
         "inspect", help="list the records of FRF files (UFF, CSV, Parquet) and their problems")
@@ -99,6 +110,20 @@ def _add_file_commands(commands: argparse._SubParsersAction) -> None:
     convert_parser.add_argument("--overwrite", action="store_true",
                                 help="replace an existing output file")
     convert_parser.set_defaults(handler=_convert)
+    synth_parser = commands.add_parser(
+        "synth", help="write the paper's body and suspension as test-rig files (accelerance, "
+        "UFF 58 and CSV, optionally noisy)")
+    synth_parser.add_argument("config", nargs="?", help="study whose parameters and frequency "
+                              "axis to use (default: built-in data/half_car_from_files.toml)")
+    synth_parser.add_argument("--out", help="output folder (default: the config's folder)")
+    synth_parser.add_argument("--noise", type=float, default=0.0,
+                              help="relative proportional noise level (default 0)")
+    synth_parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    synth_parser.add_argument("--precision", choices=("double", "single"), default="double",
+                              help="UFF precision (default double)")
+    synth_parser.add_argument("--overwrite", action="store_true",
+                              help="replace existing files")
+    synth_parser.set_defaults(handler=_synth)
 
 
 def build_parser() -> argparse.ArgumentParser:

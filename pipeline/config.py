@@ -51,13 +51,22 @@ class FrequencySection:
     lines: int = _doc("number of lines")
 
 
+FrfKind = Literal["receptance", "mobility", "accelerance"]
+
+
 @dataclass(frozen=True)
 class Substructure:
-    """``[[substructures]]``: one subsystem of the assembly."""
+    """``[[substructures]]``: one subsystem, from an analytic module or an FRF file."""
 
     name: str = _doc("substructure name")
-    model: ModelName = _doc("analytic module")
-    rename: dict[str, str] = _doc("DoF label mapping, module label -> study label", {})
+    model: ModelName | None = _doc("analytic module (give model or file)", None)
+    file: str | None = _doc("FRF file (.uff .unv .ufb .csv .parquet) relative to the config, "
+                            "e.g. a test-rig measurement (give model or file)", None)
+    rename: dict[str, str] = _doc("DoF label mapping, module or file label -> study label", {})
+    kind: FrfKind | None = _doc("file: what its data is, when the file does not say", None)
+    units: str | None = _doc("CSV file: unit of its values, e.g. 'g/N' (converted to SI)", None)
+    resample: bool = _doc("file: interpolate onto [frequency] instead of requiring the "
+                          "file's axis", False)
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ from pipeline.coupling import Bushing, couple, decouple, point_masses
 from pipeline.errors import ConfigError
 from pipeline.frf import FRF
 from pipeline.io.atomic import atomic_write, atomic_write_bytes
+from pipeline.measured import MeasuredSubstructure, load_measured
 from pipeline.models.half_car import MODULES, HalfCarParameters
 from pipeline.models.lumped import LumpedModel
 
@@ -49,9 +50,10 @@ class Plan:
     parameters: HalfCarParameters
     parameter_file: Path
     frequency: np.ndarray
-    substructures: tuple[LumpedModel, ...]
+    substructures: tuple[LumpedModel | MeasuredSubstructure, ...]
     truth: LumpedModel
     dummy_mass_dofs: tuple[str, ...]
+    input_files: tuple[Path, ...] = ()
 
 
 @dataclass
@@ -80,7 +82,8 @@ def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
 
 
 # ------------------------------------------------------------------ prepare
-def _parameter_file(config: StudyConfig) -> Path:
+def parameter_file(config: StudyConfig) -> Path:
+    """The parameter set a config names: ``data/parameters/<name>.toml`` or a path."""
     name = config.study.parameters
     if Path(name).suffix:
         return config.resolve(name)
@@ -97,6 +100,15 @@ def _build_model(name: str, parameters: HalfCarParameters, rename: Mapping[str, 
         return None
     return LumpedModel(tuple(rename.get(d, d) for d in model.dofs), model.mass,
                        model.damping, model.stiffness, name=label)
+
+
+def _check_sources(config: StudyConfig, problems: list[str]) -> bool:
+    """Each substructure names exactly one of ``model`` and ``file``."""
+    bad = [f"substructures[{i}]: give exactly one of model and file, got "
+           f"{'both' if s.model and s.file else 'neither'}"
+           for i, s in enumerate(config.substructures) if bool(s.model) == bool(s.file)]
+    problems.extend(bad)
+    return not bad
 
 
 def _check_frequency(config: StudyConfig, models: list[LumpedModel], problems: list[str]
@@ -152,17 +164,23 @@ def prepare(config: StudyConfig) -> Plan:
         Listing every problem: parameter set, DoF labels, interfaces, axis.
     """
     problems: list[str] = []
-    parameter_file = _parameter_file(config)
+    parameters_path = parameter_file(config)
     try:
-        parameters = HalfCarParameters.from_toml(parameter_file,
+        parameters = HalfCarParameters.from_toml(parameters_path,
                                                  overrides=config.study.overrides)
     except ConfigError as err:
         raise ConfigError(f"{config.source}: study.parameters: {err}") from err
-    models = [_build_model(s.model, parameters, s.rename, s.name, problems)
-              for s in config.substructures]
+    sources_ok = _check_sources(config, problems)
+    models: list[LumpedModel | MeasuredSubstructure | None] = [
+        _build_model(s.model, parameters, s.rename, s.name, problems) if s.model else None
+        for s in config.substructures]
     truth = MODULES[config.reference.model](parameters.with_dummy_mass(0.0))
+    frequency = _check_frequency(
+        config, [m for m in models if isinstance(m, LumpedModel)], problems)
+    if frequency.size and sources_ok:
+        models = [load_measured(i, s, config, frequency, problems) if s.file else model
+                  for i, (s, model) in enumerate(zip(config.substructures, models))]
     built = [m for m in models if m is not None]
-    frequency = _check_frequency(config, built, problems)
     _check_labels(config, built, truth, problems)
     if config.reference.modal_modes < 0 or config.reference.modal_modes > len(truth.dofs):
         problems.append(f"reference.modal_modes: must be 0 (all) .. {len(truth.dofs)}, "
@@ -171,7 +189,9 @@ def prepare(config: StudyConfig) -> Plan:
         raise ConfigError(f"{config.source}: invalid study:\n  " + "\n  ".join(problems))
     dummy = tuple(s.rename.get(dof, dof) for s in config.substructures
                   for dof in DUMMY_MASS_DOFS.get(s.model, ()))
-    return Plan(config, parameters, parameter_file, frequency, tuple(built), truth, dummy)
+    files = tuple(m.source for m in built if isinstance(m, MeasuredSubstructure))
+    return Plan(config, parameters, parameters_path, frequency, tuple(built), truth, dummy,
+                input_files=files)
 
 
 # ---------------------------------------------------------------------- run
@@ -272,7 +292,8 @@ def summary(result: StudyResult) -> dict[str, Any]:
         "timings_s": {stage: round(t, 4) for stage, t in result.timings.items()},
         "versions": versions(),
         "inputs": {str(path): _sha256(path) for path in (plan.config.source,
-                                                         plan.parameter_file)},
+                                                         plan.parameter_file,
+                                                         *plan.input_files)},
         "config": describe(plan.config),
     }
     if result.dummy_mass_error:

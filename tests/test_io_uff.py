@@ -191,7 +191,7 @@ def test_coherence_attached_when_the_files_are_combined(tmp_path: Path) -> None:
 
 def test_units_from_a_separate_header_file() -> None:
     frf = read_uff(real("ufffiles_jl/dataset58_ufb.ufb"),
-                   units=real("ufffiles_jl/dataset151_164.unv"))
+                   units_file=real("ufffiles_jl/dataset151_164.unv"))
     plain = read_uff(real("ufffiles_jl/dataset58_ufb.ufb"))
     assert frf.metadata["unit_system"] == "dataset 164 (mm (milli-newton))"
     np.testing.assert_array_equal(frf.values, plain.values)  # (mm/s^2)/mN == (m/s^2)/N
@@ -199,7 +199,8 @@ def test_units_from_a_separate_header_file() -> None:
 
 def test_units_file_without_dataset_164() -> None:
     with pytest.raises(IngestError, match="no dataset 164"):
-        read_uff(real("ufffiles_jl/dataset58_ufb.ufb"), units=real("pyuff/measurement.uff"))
+        read_uff(real("ufffiles_jl/dataset58_ufb.ufb"),
+                 units_file=real("pyuff/measurement.uff"))
 
 
 # ------------------------------------------------------- hand-made files

@@ -26,7 +26,7 @@ broken files without error:
   (displacement/velocity/acceleration over force), the unit label, the axis
   label; a contradiction warns and says which one was used;
 - values are converted to SI with the unit label if it is an FRF unit, else
-  with the file's dataset 164 (or the ``units`` option's file), else SI is
+  with the file's dataset 164 (or the ``units_file`` option's), else SI is
   assumed; the original strings are kept in ``FRF.metadata["records"]``;
 - coherence records (function type 6) are attached to the FRF of their pair;
   all other functions (time, spectra, PSD, ...) and datasets are skipped with
@@ -254,8 +254,8 @@ def _units_from(path: str | Path) -> UnitSystem:
     _raw_bytes(source)
     found = _unit_systems(_read_sets(source))
     if not found:
-        raise IngestError(f"{source}: no dataset 164 (units); the units= option needs a UFF "
-                          "file holding one")
+        raise IngestError(f"{source}: no dataset 164 (units); the units_file= option needs a "
+                          "UFF file holding one")
     return found[0]
 
 
@@ -512,7 +512,7 @@ def _record(index: int, number: int, dset: Mapping[str, Any] | Exception,
 
 def scan_uff(path: str | Path, *, kind: Kind | None = None,
              dof_labels: Mapping[int, tuple[str, str]] | None = None,
-             units: str | Path | None = None) -> list[UffRecord]:
+             units_file: str | Path | None = None) -> list[UffRecord]:
     """Read and check every dataset of a UFF file, without assembling.
 
     Parameters are those of :func:`read_uff`.
@@ -531,7 +531,8 @@ def scan_uff(path: str | Path, *, kind: Kind | None = None,
     raw = _raw_bytes(source)
     sets = _read_sets(source)
     systems = _unit_systems(sets)
-    system = _units_from(units) if units is not None else (systems[0] if systems else None)
+    system = (_units_from(units_file) if units_file is not None
+              else (systems[0] if systems else None))
     ctx = _Context(raw, system, kind, dict(dof_labels or {}))
     return [_record(index, number, dset, ctx) for index, (number, dset) in enumerate(sets)]
 
@@ -608,7 +609,7 @@ def frf_from_records(path: str | Path, records: list[UffRecord], *,
 
 def read_uff(path: str | Path, *, kind: Kind | None = None,
              dof_labels: Mapping[int, tuple[str, str]] | None = None,
-             units: str | Path | None = None) -> FRF:
+             units_file: str | Path | None = None) -> FRF:
     """Read the FRF records (dataset 58 / 58b) of a UFF file into one FRF.
 
     Parameters
@@ -621,9 +622,9 @@ def read_uff(path: str | Path, *, kind: Kind | None = None,
     dof_labels : mapping of int to (str, str), optional
         ``{record index: (response label, reference label)}`` for records whose
         DoFs are neither in the node/direction fields nor in the entity names.
-    units : str or Path, optional
+    units_file : str or Path, optional
         A UFF file whose dataset 164 gives the unit system, for exports that
-        write the units into a separate header file.
+        write the units into a separate header file (it overrides the file's own).
 
     Returns
     -------
@@ -636,7 +637,7 @@ def read_uff(path: str | Path, *, kind: Kind | None = None,
     IngestError
         Naming the file, each failing record and what was expected.
     """
-    records = scan_uff(path, kind=kind, dof_labels=dof_labels, units=units)
+    records = scan_uff(path, kind=kind, dof_labels=dof_labels, units_file=units_file)
     return frf_from_records(path, records, dof_labels=dof_labels)
 
 
