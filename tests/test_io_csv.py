@@ -169,3 +169,11 @@ def test_writer_refusals(tmp_path: Path, random_frf: FRF) -> None:
 def test_missing_file() -> None:
     with pytest.raises(IngestError, match="cannot read the file"):
         read_csv("/nonexistent/x.csv")
+
+
+def test_complex_columns_in_either_spelling(tmp_path: Path) -> None:
+    path = wide_file(tmp_path, "f_hz;a", ["1.0;(1.5 - 2i)", "2.0;3+4j"])
+    frf = read_csv(path, delimiter=";", values="complex", dofs=[("1:+Z", "2:+Z")],
+                   kind="mobility")
+    np.testing.assert_array_equal(frf.values[:, 0, 0], [1.5 - 2j, 3 + 4j])
+    np.testing.assert_array_equal(frf.frequency, [1.0, 2.0])

@@ -113,10 +113,15 @@ def _numbers(frame: pd.DataFrame, column: Any, source: Path, decimal: str) -> np
     return numbers
 
 
+def _complex_text(text: str) -> str:
+    """``"(1.5 - 2i)"`` -> ``"(1.5-2j)"``: Python's spelling of a complex number."""
+    compact = text.strip().replace(" ", "")
+    return re.sub(r"i(\)?)$", r"j\1", compact)
+
+
 def _complex(frame: pd.DataFrame, column: Any, source: Path) -> np.ndarray:
     try:
-        return np.array([complex(text.strip().replace(" ", "").replace("i", "j"))
-                         for text in frame[column]])
+        return np.array([complex(_complex_text(text)) for text in frame[column]])
     except (AttributeError, ValueError) as err:
         raise IngestError(f"{source}: column {column!r} holds a value that is not a complex "
                           "number such as (1.5-2j)") from err

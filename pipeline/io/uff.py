@@ -251,7 +251,7 @@ def _unit_systems(sets: list[tuple[int, dict[str, Any] | Exception]]) -> list[Un
 
 def _units_from(path: str | Path) -> UnitSystem:
     source = Path(path)
-    _raw_bytes(source)
+    _raw_bytes(source)  # refuses a file that is not UFF or is truncated
     found = _unit_systems(_read_sets(source))
     if not found:
         raise IngestError(f"{source}: no dataset 164 (units); the units_file= option needs a "
@@ -291,10 +291,10 @@ def _dofs(dset: Mapping[str, Any], ctx: _Context, log: _Log) -> tuple[str, str, 
     if None in dofs:
         return "", "", 1
     response, reference = dofs
-    negative = [str(dof) for dof in dofs if dof.sign < 0]
+    negative = [f"{dof} -> {dof.positive}" for dof in dofs if dof.sign < 0]
     if negative:
         log.note("negative directions: data sign flipped, labelled positive",
-                 ", ".join(f"{label} -> {label.replace(':-', ':+')}" for label in negative))
+                 ", ".join(negative))
     return str(response.positive), str(reference.positive), response.sign * reference.sign
 
 
@@ -561,6 +561,11 @@ def _check_dof_labels(source: Path, records: list[UffRecord],
                           f"coherence records; FRF/coherence records: {sorted(used)}")
 
 
+def _entry(record: UffRecord) -> Entry:
+    return Entry(record.response, record.reference, record.frequency, record.values,
+                 f"record {record.index}")
+
+
 def frf_from_records(path: str | Path, records: list[UffRecord], *,
                      dof_labels: Mapping[int, tuple[str, str]] | None = None) -> FRF:
     """Assemble the FRF and coherence records of a scanned file into one FRF.
@@ -589,17 +594,14 @@ def frf_from_records(path: str | Path, records: list[UffRecord], *,
         raise refuse(source, "mixes FRF kinds in one file; split it or pass kind=",
                      [f"record {r.index}: {r.kind}" for r in frfs])
     _warn_notes(source, records)
-    skipped = [r for r in records if r.dataset == 58 and not r.used
+    skipped = [r for r in records if (r.dataset == 58 and not r.used)
                or r.function.startswith("unreadable")]
     if skipped:
         warn(f"{source}: skipped record(s) that are not FRF or coherence: {_listing(skipped)}")
-    entries = [Entry(r.response, r.reference, r.frequency, r.values, f"record {r.index}")
-               for r in used]
+    coherence = [r for r in used if r.function_type == COHERENCE_FUNCTION]
     first = frfs[0]
     return assemble(
-        [e for e, r in zip(entries, used) if r.function_type == FRF_FUNCTION],
-        coherence=[e for e, r in zip(entries, used) if r.function_type == COHERENCE_FUNCTION],
-        source=source, kind=kinds[0], name=source.stem,  # type: ignore[arg-type]
+        [_entry(r) for r in frfs], coherence=[_entry(r) for r in coherence], source=source, kind=kinds[0], name=source.stem,  # type: ignore[arg-type]
         metadata={"source": str(source),
                   "format": "uff58b" if first.metadata.get("binary") else "uff58",
                   "unit_system": first.metadata.get("units_source", ""),
