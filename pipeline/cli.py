@@ -67,14 +67,8 @@ def _convert(args: argparse.Namespace) -> int:
         if file_format(args.output) != "uff":
             raise PipelineError(f"--precision applies to UFF outputs only, not {args.output}")
         options["precision"] = args.precision
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            frf = convert_file(args.input, args.output, kind=args.kind,
-                               overwrite=args.overwrite, drop_zero_hz=args.drop_zero_hz,
-                               **options)
-        finally:
-            _report_warnings(caught)
+    frf = convert_file(args.input, args.output, kind=args.kind, overwrite=args.overwrite,
+                       drop_zero_hz=args.drop_zero_hz, **options)
     print(f"{args.output}: {frf.kind}, {len(frf.outputs)} x {len(frf.inputs)}, "
           f"{frf.frequency.size} lines, {frf.frequency[0]:g}-{frf.frequency[-1]:g} Hz")
     return EXIT_OK
@@ -151,11 +145,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    try:
-        return args.handler(args)
-    except PipelineError as err:
-        print(f"grcfbs: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            return args.handler(args)
+        except PipelineError as err:
+            print(f"grcfbs: error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        finally:
+            _report_warnings(caught)
 
 
 if __name__ == "__main__":
