@@ -5,29 +5,29 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import warnings
 from collections.abc import Sequence
-from importlib.resources import files
 from pathlib import Path
 
 from pipeline import __version__
 from pipeline.errors import PipelineError
+from pipeline.resources import data_path
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
 
 def default_config() -> Path:
     """The built-in paper study, ``data/half_car.toml``."""
-    return Path(str(files("pipeline.data").joinpath("half_car.toml")))
+    return data_path("half_car.toml")
 
 
 def _run(args: argparse.Namespace) -> int:
     from pipeline.config import load_config
-    from pipeline.study import prepare, run, write_outputs
+    from pipeline.study import existing_outputs, prepare, run, write_outputs
 
     config = load_config(args.config or default_config())
     plan = prepare(config)
     out_dir = Path(args.out) if args.out else Path("reports") / config.study.name
-    from pipeline.study import existing_outputs
     if existing_outputs(out_dir) and not args.overwrite:
         raise PipelineError(f"{out_dir} already holds a run; pass --overwrite or choose "
                             "another --out")
@@ -39,6 +39,85 @@ def _run(args: argparse.Namespace) -> int:
     worst = {name: f"{err.max():.2e}" for name, err in result.errors.items()}
     print(f"max relative error vs direct: {worst}")
     return EXIT_OK
+
+
+def _report_warnings(caught: Sequence[warnings.WarningMessage]) -> None:
+    for warning in caught:
+        print(f"grcfbs: warning: {warning.message}", file=sys.stderr)
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from pipeline.io.commands import inspect_files
+
+    table, messages = inspect_files(args.files)
+    shown = table if len(args.files) > 1 else table.drop(columns="file")
+    print(shown.to_string(index=False, na_rep="", float_format=lambda v: f"{v:g}"))
+    for message in messages:
+        kind = "" if message.startswith("refused: ") else "warning: "
+        print(f"grcfbs: {kind}{message}", file=sys.stderr)
+    return EXIT_BAD_INPUT if table.attrs["refused"] else EXIT_OK
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from pipeline.io import file_format
+    from pipeline.io.commands import convert_file
+
+    options = {}
+    if args.precision is not None:
+        if file_format(args.output) != "uff":
+            raise PipelineError(f"--precision applies to UFF outputs only, not {args.output}")
+        options["precision"] = args.precision
+    frf = convert_file(args.input, args.output, kind=args.kind, overwrite=args.overwrite,
+                       drop_zero_hz=args.drop_zero_hz, **options)
+    print(f"{args.output}: {frf.kind}, {len(frf.outputs)} x {len(frf.inputs)}, "
+          f"{frf.frequency.size} lines, {frf.frequency[0]:g}-{frf.frequency[-1]:g} Hz")
+    return EXIT_OK
+
+
+def _synth(args: argparse.Namespace) -> int:
+    from pipeline.synth import synthesize
+
+    config = args.config or data_path("half_car_from_files.toml")
+    out_dir = Path(args.out) if args.out else Path(config).parent
+    for path in synthesize(config, out_dir, noise=args.noise, seed=args.seed,
+                           precision=args.precision, overwrite=args.overwrite):
+        print(path)
+    return EXIT_OK
+
+
+def _add_file_commands(commands: argparse._SubParsersAction) -> None:
+    inspect_parser = commands.add_parser(
+        "inspect", help="list the records of FRF files (UFF, CSV, Parquet) and their problems")
+    inspect_parser.add_argument("files", nargs="+", help="files to inspect")
+    inspect_parser.set_defaults(handler=_inspect)
+    convert_parser = commands.add_parser(
+        "convert", help="convert an FRF file; formats from the extensions (.uff .unv .ufb "
+        ".csv .parquet)")
+    convert_parser.add_argument("input", help="FRF file to read")
+    convert_parser.add_argument("output", help="file to write (.ufb: binary UFF)")
+    convert_parser.add_argument("--kind", choices=("receptance", "mobility", "accelerance"),
+                                help="convert to this kind")
+    convert_parser.add_argument("--drop-zero-hz", action="store_true",
+                                help="drop a 0 Hz line (needed to convert towards receptance)")
+    convert_parser.add_argument("--precision", choices=("double", "single"),
+                                help="UFF output precision (default double)")
+    convert_parser.add_argument("--overwrite", action="store_true",
+                                help="replace an existing output file")
+    convert_parser.set_defaults(handler=_convert)
+    synth_parser = commands.add_parser(
+        "synth", help="write the paper's body and suspension as test-rig files (accelerance, "
+        "UFF 58 and CSV, optionally noisy)")
+    synth_parser.add_argument("config", nargs="?", help="study whose parameters and frequency "
+                              "axis to use (default: built-in data/half_car_from_files.toml)")
+    synth_parser.add_argument("--out", help="output folder (default: the config's folder)")
+    synth_parser.add_argument("--noise", type=float, default=0.0,
+                              help="relative proportional noise level (default 0)")
+    synth_parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    synth_parser.add_argument("--precision", choices=("double", "single"), default="double",
+                              help="UFF precision (default double)")
+    synth_parser.add_argument("--overwrite", action="store_true",
+                              help="replace existing files")
+    synth_parser.set_defaults(handler=_synth)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     run_parser.add_argument("--overwrite", action="store_true",
                             help="replace the outputs of a previous run in the folder")
     run_parser.set_defaults(handler=_run)
+    _add_file_commands(commands)
     return parser
 
 
@@ -65,11 +145,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    try:
-        return args.handler(args)
-    except PipelineError as err:
-        print(f"grcfbs: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            return args.handler(args)
+        except PipelineError as err:
+            print(f"grcfbs: error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        finally:
+            _report_warnings(caught)
 
 
 if __name__ == "__main__":

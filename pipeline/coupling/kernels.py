@@ -35,8 +35,9 @@ from functools import cached_property
 
 import numpy as np
 
-#: Interface condition number from which a line is treated as singular.
-SINGULAR = 1.0 / np.finfo(np.float64).eps
+#: Interface condition number from which a line is treated as singular (fewer than
+#: ~3 digits left).
+SINGULAR = 1e-3 / np.finfo(np.float64).eps
 #: Target size of the working arrays of one piece (bytes): small enough to stay in
 #: cache between the passes over a piece, large enough to amortise numpy's
 #: per-call overhead (tuned with benchmarks/run.py).
