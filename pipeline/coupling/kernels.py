@@ -126,7 +126,7 @@ class SignedSelection:
 def _as_slice(index: np.ndarray) -> Index:
     """An evenly spaced increasing index array as a slice, otherwise unchanged."""
     if index.size == 1:
-        return slice(int(index[0]), int(index[0]) + 1)
+        return slice(int(index[0]), int(index[0]) + 1, 1)
     step = int(index[1] - index[0])
     if step > 0 and np.all(np.diff(index) == step):
         return slice(int(index[0]), int(index[-1]) + 1, step)
@@ -225,14 +225,16 @@ def condition_number(interface: np.ndarray) -> np.ndarray:
     k = interface.shape[-1]
     with np.errstate(divide="ignore", invalid="ignore"):
         if k == 1:
-            return np.where(interface[..., 0, 0] != 0, 1.0, np.inf)
+            size = np.abs(interface[..., 0, 0])
+            return np.where(size == 0, np.inf, size / size)
         if k == 2:
             a, b = interface[..., 0, 0], interface[..., 0, 1]
             c, d = interface[..., 1, 0], interface[..., 1, 1]
             p, q = _abs2(a) + _abs2(c), _abs2(b) + _abs2(d)
             largest = 0.5 * (p + q) + np.hypot(0.5 * (p - q), np.abs(np.conj(a) * b
                                                                        + np.conj(c) * d))
-            return largest / np.abs(a * d - b * c)
+            determinant = np.abs(a * d - b * c)
+            return np.where(determinant == 0, np.inf, largest / determinant)
         singular = np.linalg.svd(interface, compute_uv=False)
         return singular[..., 0] / singular[..., -1]
 
@@ -396,13 +398,14 @@ def _couple_piece(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
     else:
         right = np.swapaxes(gather(blocks, problem.input_rows, problem.constraint_cols,
                                    piece), -1, -2)
+    left = gather(blocks, problem.rows, problem.constraint_cols, piece)
     solvable = condition < SINGULAR
     if np.all(solvable):
         right = interface_solve(interface, right)
-    else:  # the unsolvable lines stay uncoupled
-        right = np.where(solvable[:, None, None], right, 0.0)
+    else:  # the unsolvable lines stay uncoupled: no update there
+        keep = solvable[:, None, None]
+        left, right = np.where(keep, left, 0.0), np.where(keep, right, 0.0)
         right[solvable] = interface_solve(interface[solvable], right[solvable])
     np.negative(right, out=right)
-    left = gather(blocks, problem.rows, problem.constraint_cols, piece)
     write_update(blocks, problem, piece, left, right, out)
     return condition

@@ -1,0 +1,36 @@
+"""The benchmark suite runs (``--quick``) and its correctness checks pass; no timings asserted."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_quick_benchmark_writes_rows_whose_checks_pass(tmp_path):
+    output = tmp_path / "bench.json"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick",
+                           "--json", str(output)], capture_output=True, text=True, env=env,
+                          timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(output.read_text())
+    rows = {(row["case"], row["variant"]): row for row in report["rows"]}
+    cases = {"S", "M3", "M20", "L", "L-reduced", "MC"}
+    assert {case for case, _ in rows} == cases
+    assert {("MC", "loop"), ("L", "dense"), ("M3", "dense")} <= set(rows)
+    for case in cases:
+        assert rows[(case, "pipeline")]["check_passed"] is True
+        assert rows[(case, "floor")]["seconds"] > 0
+    for (case, variant), row in rows.items():
+        assert set(row) >= {"case", "variant", "seconds", "peak_rss_mb", "ratio_to_floor",
+                            "ratio_to_dense"}
+        if variant != "floor" and row["seconds"] is not None:
+            assert row["check_passed"] is True, (case, variant, row["check_error"])
+    assert rows[("L", "dense")]["projected_memory_mb"] > 0  # skipped, memory projected
+    assert report["machine"]["cpu_count"] >= 1 and "| case |" in done.stdout
