@@ -110,6 +110,10 @@ class SignedSelection:
                 block[term, column], local[term, column], sign[term, column] = b, i, s
         return cls(block, local, sign)
 
+    def negated(self) -> SignedSelection:
+        """The same rows or columns with every sign flipped."""
+        return SignedSelection(self.block, self.local, -self.sign)
+
     @cached_property
     def parts(self) -> tuple[Part, ...]:
         """The selection split by substructure, term and sign, as slices where possible."""
@@ -152,6 +156,17 @@ def _index(rows: Index, cols: Index) -> tuple[Index, Index]:
     return rows, cols
 
 
+def _memory_order(reference: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray]:
+    """``arrays`` (shaped like ``reference``) with their axes in its memory order.
+
+    numpy's elementwise loops follow the axis order when operands disagree; this
+    makes the inner loop run along the reference's contiguous axis (the batch for
+    batch-last arrays).
+    """
+    axes = sorted(range(reference.ndim), key=lambda axis: -abs(reference.strides[axis]))
+    return [array.transpose(axes) for array in arrays]
+
+
 def _accumulate(out: np.ndarray, rows: Index, cols: Index, values: np.ndarray,
                 sign: float) -> None:
     """``out[:, rows, cols] += sign * values``, in place through a view where possible."""
@@ -159,26 +174,27 @@ def _accumulate(out: np.ndarray, rows: Index, cols: Index, values: np.ndarray,
     if not (isinstance(rows, slice) and isinstance(cols, slice)):
         out[where] = out[where] + sign * values
         return
-    view = out[where]
-    # Iterate in the target's memory order (long inner loops for batch-last arrays).
-    axes = sorted(range(view.ndim), key=lambda axis: -abs(view.strides[axis]))
-    view, values = view.transpose(axes), values.transpose(axes)
+    view, values = _memory_order(out[where], out[where], values)
     (np.add if sign > 0 else np.subtract)(view, values, out=view)
 
 
-def batch_last(n: int, rows: int, cols: int, *, zero: bool = False) -> np.ndarray:
-    """A new complex array of shape (n, rows, cols) stored as (rows, cols, n).
+def new_array(n: int, rows: int, cols: int, *, batch_last: bool, zero: bool = False
+              ) -> np.ndarray:
+    """A new complex array of shape (n, rows, cols), stored batch-last if asked.
 
-    The small per-line arrays (interface matrix, signed rows and columns) are kept
-    this way: each entry's values over the batch are contiguous, so elementwise
-    arithmetic runs in long inner loops instead of loops over 2 x 2 matrices.
+    Batch-last storage (rows, cols, n) suits many small per-line matrices: each
+    entry's values over the batch are contiguous, so elementwise arithmetic runs
+    in long inner loops instead of loops over 2 x 2 matrices.
     """
-    return (np.zeros if zero else np.empty)((rows, cols, n), dtype=np.complex128
-                                            ).transpose(2, 0, 1)
+    make = np.zeros if zero else np.empty
+    if batch_last:
+        return make((rows, cols, n), dtype=np.complex128).transpose(2, 0, 1)
+    return make((n, rows, cols), dtype=np.complex128)
 
 
 def gather(blocks: Sequence[np.ndarray], rows: SignedSelection, cols: SignedSelection,
-           batch: slice, out: np.ndarray | None = None) -> np.ndarray:
+           batch: slice, out: np.ndarray | None = None, *, batch_last: bool = False
+           ) -> np.ndarray:
     """Signed rows x signed columns of the block-diagonal receptance.
 
     Parameters
@@ -190,8 +206,9 @@ def gather(blocks: Sequence[np.ndarray], rows: SignedSelection, cols: SignedSele
     batch : slice
         Range ``start:stop`` of the batch axis to use.
     out : ndarray, shape (stop - start, rows.size, cols.size), optional
-        Array to add into (it is *not* cleared); default a new zero array stored
-        batch-last (see :func:`batch_last`).
+        Array to add into (it is *not* cleared); default a new zero array.
+    batch_last : bool
+        Storage of the new array (see :func:`new_array`).
 
     Returns
     -------
@@ -199,7 +216,8 @@ def gather(blocks: Sequence[np.ndarray], rows: SignedSelection, cols: SignedSele
         ``sum_ij sign_i sign_j Y[row_i, col_j]`` with zero between different blocks.
     """
     if out is None:
-        out = batch_last(batch.stop - batch.start, rows.size, cols.size, zero=True)
+        out = new_array(batch.stop - batch.start, rows.size, cols.size,
+                        batch_last=batch_last, zero=True)
     for r in rows.parts:
         for c in cols.parts:
             if r.block == c.block:
@@ -246,9 +264,10 @@ def _abs2(z: np.ndarray) -> np.ndarray:
 def interface_solve(interface: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve ``interface @ x = rhs`` line by line.
 
-    For k <= 2 a closed-form Givens QR (backward stable, vectorised over the
-    batch: no per-matrix LAPACK call), otherwise batched ``numpy.linalg.solve``
-    (LU with partial pivoting).
+    For k <= 2 Cramer's rule, vectorised over the batch (no per-matrix LAPACK
+    call; forward stable for 2 x 2 systems: Higham, *Accuracy and Stability of
+    Numerical Algorithms*, 2nd ed., sec. 1.10.1), otherwise batched
+    ``numpy.linalg.solve`` (LU with partial pivoting).
 
     Parameters
     ----------
@@ -259,22 +278,21 @@ def interface_solve(interface: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n, k, m), complex
-        Batch-last for k <= 2.
     """
     k = interface.shape[-1]
     if k == 1:
         return rhs / interface
     if k > 2:
         return np.linalg.solve(interface, rhs)
-    a, b, c, d = (interface[:, i, j] for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
-    x = batch_last(*rhs.shape)
-    # Batch-last 2-D views (m, n): the batch is the inner loop.
-    v1, v2, x1, x2 = rhs[:, 0].T, rhs[:, 1].T, x[:, 0].T, x[:, 1].T
-    # G = Q R with one Givens rotation on the first column, then back substitution:
-    # x2 = y2 / R22 = (a v2 - c v1) / det G,  x1 = (y1 - R12 x2) / R11.
-    np.multiply(a * v2 - c * v1, 1.0 / (a * d - c * b), out=x2)
-    np.multiply(np.conj(a) * (v1 - b * x2) + np.conj(c) * (v2 - d * x2),
-                1.0 / (_abs2(a) + _abs2(c)), out=x1)
+    x = np.empty_like(rhs)  # same storage as rhs
+    a, b, c, d = (interface[:, i, j, None] for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
+    scale = 1.0 / (a * d - b * c)
+    # Cramer's rule, x = adj(G) v / det G, with the per-line coefficients formed first;
+    # the 2-D views (n, m) in memory order so that the long axis is the inner loop.
+    v1, v2, x1, x2, *m = _memory_order(rhs[:, 0], rhs[:, 0], rhs[:, 1], x[:, 0], x[:, 1],
+                                       d * scale, -b * scale, -c * scale, a * scale)
+    np.add(m[0] * v1, m[1] * v2, out=x1)
+    np.add(m[2] * v1, m[3] * v2, out=x2)
     return x
 
 
@@ -294,21 +312,20 @@ def write_update(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
     out : ndarray, shape (n, n_outputs, n_inputs)
         Overwritten.  A large update is one BLAS matrix product per line straight
         into ``out``, then the blocks of ``Y_oi`` are added through views.  A small
-        one (at most :data:`SMALL_UPDATE` multiply-adds per line) is k elementwise
-        multiply-adds over the batch into a batch-last scratch, which is copied
-        into ``out`` once.
+        one (``problem.small``) is k elementwise multiply-adds over the batch into a
+        batch-last scratch, which is copied into ``out`` once.
     """
     n, n_out, n_in = out.shape
-    if left.shape[-1] * n_out * n_in > SMALL_UPDATE:
+    if not problem.small:
         np.matmul(np.ascontiguousarray(left), np.ascontiguousarray(right), out=out)
         gather(blocks, problem.rows, problem.cols, piece, out=out)
         return
-    scratch = batch_last(n, n_out, n_in)
+    scratch, term = (new_array(n, n_out, n_in, batch_last=True) for _ in range(2))
     # Batch-last views (rows, cols, n): the batch is the inner loop.
-    total, u, w = (a.transpose(1, 2, 0) for a in (scratch, left, right))
+    total, product, u, w = (a.transpose(1, 2, 0) for a in (scratch, term, left, right))
     np.multiply(u[:, None, 0], w[None, 0], out=total)
     for j in range(1, u.shape[1]):
-        total += u[:, None, j] * w[None, j]
+        np.add(total, np.multiply(u[:, None, j], w[None, j], out=product), out=total)
     gather(blocks, problem.rows, problem.cols, piece, out=scratch)
     np.copyto(out, scratch)
 
@@ -340,10 +357,20 @@ class Coupling:
         """Number of interface constraints."""
         return self.constraint_rows.size
 
+    @cached_property
+    def minus_constraint_cols(self) -> SignedSelection:
+        """``-B^T``: gathered with the requested rows it gives ``-Y_o B^T`` directly."""
+        return self.constraint_cols.negated()
+
+    @property
+    def small(self) -> bool:
+        """At most :data:`SMALL_UPDATE` multiply-adds per line: elementwise, batch-last."""
+        return self.k * self.rows.size * self.cols.size <= SMALL_UPDATE
+
     def bytes_per_line(self) -> int:
         """Working memory per batch entry of one piece, including its output rows."""
         n_out, n_in, k = self.rows.size, self.cols.size, self.k
-        scratch = 2 * n_out * n_in if k * n_out * n_in <= SMALL_UPDATE else 0
+        scratch = 3 * n_out * n_in if self.small else 0
         return _ITEM * (n_out * n_in + scratch + 2 * k * k + 3 * n_out * k + 5 * k * n_in)
 
 
@@ -387,18 +414,20 @@ def couple_batch(blocks: Sequence[np.ndarray], problem: Coupling, batch: slice,
 
 def _couple_piece(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
                   out: np.ndarray, bushing: np.ndarray | None) -> np.ndarray:
-    interface = gather(blocks, problem.constraint_rows, problem.constraint_cols, piece)
+    layout = {"batch_last": problem.small}
+    interface = gather(blocks, problem.constraint_rows, problem.constraint_cols, piece,
+                       **layout)
     if bushing is not None:
         lines = np.arange(piece.start, piece.stop) % bushing.shape[0]
         diagonal = np.arange(problem.k)
         interface[:, diagonal, diagonal] += bushing[lines]
     condition = condition_number(interface)
     if problem.input_rows is None:
-        right = gather(blocks, problem.constraint_rows, problem.cols, piece)
+        right = gather(blocks, problem.constraint_rows, problem.cols, piece, **layout)
     else:
         right = np.swapaxes(gather(blocks, problem.input_rows, problem.constraint_cols,
-                                   piece), -1, -2)
-    left = gather(blocks, problem.rows, problem.constraint_cols, piece)
+                                   piece, **layout), -1, -2)
+    left = gather(blocks, problem.rows, problem.minus_constraint_cols, piece, **layout)
     solvable = condition < SINGULAR
     if np.all(solvable):
         right = interface_solve(interface, right)
@@ -406,6 +435,5 @@ def _couple_piece(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
         keep = solvable[:, None, None]
         left, right = np.where(keep, left, 0.0), np.where(keep, right, 0.0)
         right[solvable] = interface_solve(interface[solvable], right[solvable])
-    np.negative(right, out=right)
     write_update(blocks, problem, piece, left, right, out)
     return condition
