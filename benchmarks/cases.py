@@ -22,6 +22,8 @@ floor
     of the output (zeros): the memory-bandwidth floor of any coupling.
 loop (MC)
     The same maths as the kernel in plain numpy, one Python iteration per trial.
+loop-couple (MC)
+    :func:`pipeline.couple` on labelled FRFs, one Python iteration per trial.
 """
 
 from __future__ import annotations
@@ -299,8 +301,9 @@ class HalfCarNoise:
         return noise
 
     def variants(self) -> dict[str, Callable[[], Any]]:
-        """pipeline (batched), loop (per trial) and floor."""
-        return {"pipeline": self.pipeline, "loop": self.loop, "floor": self.floor}
+        """pipeline (batched), loop and loop-couple (per trial) and floor."""
+        return {"pipeline": self.pipeline, "loop": self.loop, "loop-couple": self.loop_couple,
+                "floor": self.floor}
 
     def pipeline(self) -> list[np.ndarray]:
         """Batched ``coupled_values`` over trials x lines, per method."""
@@ -318,6 +321,18 @@ class HalfCarNoise:
             for trial in range(body.shape[0]):
                 out[trial], condition[trial] = self._trial(body[trial], suspension[trial],
                                                            transpose)
+            results.append(out)
+        return results
+
+    def loop_couple(self) -> list[np.ndarray]:
+        """The public API per trial: noisy FRFs, then ``couple`` for each method."""
+        results = []
+        for method, _ in self.METHODS:
+            out = np.empty(self.blocks[0].shape[:2] + (4, 4), dtype=np.complex128)
+            for trial in range(out.shape[0]):
+                frfs = [FRF(self.frequency, block[trial], frf.outputs, frf.inputs, name=frf.name)
+                        for block, frf in zip(self.blocks, self.frfs)]
+                out[trial] = couple(frfs, self.PAIRS, method=method).values
             results.append(out)
         return results
 

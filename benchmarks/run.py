@@ -57,7 +57,7 @@ VARIANTS = {
     "M20": ("pipeline", "pipeline-frf", "dense", "floor"),
     "L": ("pipeline", "dense", "floor"),
     "L-reduced": ("pipeline", "dense", "floor"),
-    "MC": ("pipeline", "loop", "floor"),
+    "MC": ("pipeline", "loop", "loop-couple", "floor"),
 }
 BASELINE = {"MC": "loop"}
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -248,6 +248,7 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         ("L full / L-reduced >= 50", speedup("L", "pipeline", ("L-reduced", "pipeline")),
          lambda v: v >= 50),
         ("MC loop / pipeline >= 10", speedup("MC", "loop"), lambda v: v >= 10),
+        ("(info) MC loop-couple / pipeline", speedup("MC", "loop-couple"), lambda v: True),
     ]
     return [{"target": name, "value": value, "met": None if value is None else bool(ok(value))}
             for name, value, ok in found]

@@ -24,6 +24,7 @@ from pipeline.coupling.methods import coupled_values
 from pipeline.errors import (DimensionError, IllConditionedInterfaceWarning,
                              SingularInterfaceError)
 from pipeline.frf import FRF
+from pipeline.models import half_car
 
 
 @dataclass
@@ -246,6 +247,9 @@ def test_interface_solve_matches_numpy(k):
     matrices[:100] *= np.logspace(0, -6, k)  # condition numbers up to ~1e6
     rhs = rng.standard_normal((300, k, 5)) + 1j * rng.standard_normal((300, k, 5))
     solved = kernels.interface_solve(matrices, rhs)
+    residual = np.abs(matrices @ solved - rhs).max(axis=(1, 2))
+    scale = np.abs(matrices).max(axis=(1, 2)) * np.abs(solved).max(axis=(1, 2))
+    assert (residual <= 1e-14 * scale + 1e-15).all()  # backward stable
     condition = np.linalg.cond(matrices)[:, None, None]
     expected = np.linalg.solve(matrices, rhs)
     assert (np.abs(solved - expected) <= 1e-13 * condition * np.abs(expected).max()).all()
@@ -351,3 +355,23 @@ def test_coupled_values_names_mismatched_blocks():
                        ["A0"], ["A0"])
     with pytest.raises(DimensionError, match="equal leading axes"):
         coupled_values(data.assembly(), [data.blocks[0], data.blocks[1][0]], ["A0"], ["A0"])
+
+
+@pytest.mark.parametrize("transpose_rows", [False, True])
+def test_noisy_half_car_batch_equals_the_dense_formula(paper, axis, transpose_rows):
+    """The noise study's call: (trials, lines) blocks of the paper's car, 1 % noise."""
+    rng = np.random.default_rng(16)
+    frfs = [half_car.body(paper).frf(axis[::10]), half_car.suspension(paper).frf(axis[::10])]
+    blocks = [f.values * (1 + 0.01 * (rng.standard_normal((4,) + f.values.shape)
+                                      + 1j * rng.standard_normal((4,) + f.values.shape)))
+              for f in frfs]
+    data = Random(axis[::10], [f.outputs for f in frfs], blocks, [("u1", "u1b"), ("u2", "u2b")],
+                  {})
+    assembly = data.assembly()
+    labels = assembly.default_labels("output")
+    values, condition = coupled_values(assembly, blocks, labels, labels,
+                                       transpose_rows=transpose_rows)
+    expected = data.dense(labels, labels, transpose_rows=transpose_rows)
+    scale = np.abs(expected).max(axis=-3, keepdims=True)  # per component, as in compare.py
+    assert (np.abs(values - expected) / scale).max() < 1e-12
+    assert condition.shape == (4, axis[::10].size)

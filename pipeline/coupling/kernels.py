@@ -21,10 +21,17 @@ blocks are read through views and the output is written through views; only
 irregular selections fall back to fancy indexing.
 
 :func:`couple_batch` evaluates the update over a range of the batch axis in
-cache-sized pieces: per piece it gathers the small arrays ``G``, ``U``, ``V``
-(size k per row or column), solves, writes ``-U (G^-1 V)`` into the output once
-and adds the blocks of ``Y_oi`` in place.  No array of the output's size is
-allocated besides the output.
+cache-sized pieces, in one of two ways:
+
+- large per-line problems: gather the small arrays ``G``, ``U``, ``V`` (size k per
+  row or column), solve, write ``U (-G^-1 V)`` into the output with one BLAS
+  product per line, then add the blocks of ``Y_oi`` in place through views;
+- tiny ones (Monte Carlo on few DoFs): gather the augmented matrix
+  ``[[G, V], [U, Y_oi]]`` once, stored batch-last, and form its Schur complement
+  ``Y_oi - U G^-1 V`` with elementwise arithmetic over the batch (closed forms
+  for k <= 2), which avoids one LAPACK/BLAS call per tiny matrix.
+
+No array of the output's size is allocated besides the output.
 """
 
 from __future__ import annotations
@@ -110,9 +117,18 @@ class SignedSelection:
                 block[term, column], local[term, column], sign[term, column] = b, i, s
         return cls(block, local, sign)
 
-    def negated(self) -> SignedSelection:
-        """The same rows or columns with every sign flipped."""
-        return SignedSelection(self.block, self.local, -self.sign)
+    @classmethod
+    def stack(cls, *selections: SignedSelection) -> SignedSelection:
+        """The rows (or columns) of ``selections``, one after the other."""
+        n_terms = max(s.block.shape[0] for s in selections)
+
+        def padded(s: SignedSelection, name: str, fill: float) -> np.ndarray:
+            array = getattr(s, name)
+            extra = np.full((n_terms - array.shape[0], array.shape[1]), fill, array.dtype)
+            return np.concatenate([array, extra])
+
+        return cls(*(np.concatenate([padded(s, name, fill) for s in selections], axis=1)
+                     for name, fill in (("block", -1), ("local", 0), ("sign", 0.0))))
 
     @cached_property
     def parts(self) -> tuple[Part, ...]:
@@ -264,10 +280,9 @@ def _abs2(z: np.ndarray) -> np.ndarray:
 def interface_solve(interface: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve ``interface @ x = rhs`` line by line.
 
-    For k <= 2 Cramer's rule, vectorised over the batch (no per-matrix LAPACK
-    call; forward stable for 2 x 2 systems: Higham, *Accuracy and Stability of
-    Numerical Algorithms*, 2nd ed., sec. 1.10.1), otherwise batched
-    ``numpy.linalg.solve`` (LU with partial pivoting).
+    For k <= 2 a closed-form Givens QR, vectorised over the batch (no per-matrix
+    LAPACK call), otherwise batched ``numpy.linalg.solve`` (LU with partial
+    pivoting).
 
     Parameters
     ----------
@@ -286,48 +301,17 @@ def interface_solve(interface: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         return np.linalg.solve(interface, rhs)
     x = np.empty_like(rhs)  # same storage as rhs
     a, b, c, d = (interface[:, i, j, None] for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
-    scale = 1.0 / (a * d - b * c)
-    # Cramer's rule, x = adj(G) v / det G, with the per-line coefficients formed first;
-    # the 2-D views (n, m) in memory order so that the long axis is the inner loop.
-    v1, v2, x1, x2, *m = _memory_order(rhs[:, 0], rhs[:, 0], rhs[:, 1], x[:, 0], x[:, 1],
-                                       d * scale, -b * scale, -c * scale, a * scale)
-    np.add(m[0] * v1, m[1] * v2, out=x1)
-    np.add(m[2] * v1, m[3] * v2, out=x2)
+    inverse_det, inverse_norm = 1.0 / (a * d - b * c), 1.0 / (_abs2(a) + _abs2(c))
+    # G = Q R with one Givens rotation on the first column, then back substitution:
+    # x2 = y2 / R22 = (a v2 - c v1) / det G,  x1 = (y1 - R12 x2) / R11, with the
+    # per-line coefficients formed first and the 2-D views (n, m) in memory order.
+    v1, v2, x1, x2, *coefficients = _memory_order(
+        rhs[:, 0], rhs[:, 0], rhs[:, 1], x[:, 0], x[:, 1], -c * inverse_det, a * inverse_det,
+        b, d, np.conj(a) * inverse_norm, np.conj(c) * inverse_norm)
+    m21, m22, b, d, q11, q12 = coefficients
+    np.add(m21 * v1, m22 * v2, out=x2)
+    np.add(q11 * (v1 - b * x2), q12 * (v2 - d * x2), out=x1)
     return x
-
-
-def write_update(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
-                 left: np.ndarray, right: np.ndarray, out: np.ndarray) -> None:
-    """``out = Y_oi + left @ right``, written once into ``out``.
-
-    Parameters
-    ----------
-    blocks : sequence of ndarray, each shape (P, n_out_s, n_in_s)
-    problem : Coupling
-        Gives the requested rows and columns of ``Y_oi``.
-    piece : slice
-        Range of the batch axis, of length n.
-    left : ndarray, shape (n, n_outputs, k)
-    right : ndarray, shape (n, k, n_inputs)
-    out : ndarray, shape (n, n_outputs, n_inputs)
-        Overwritten.  A large update is one BLAS matrix product per line straight
-        into ``out``, then the blocks of ``Y_oi`` are added through views.  A small
-        one (``problem.small``) is k elementwise multiply-adds over the batch into a
-        batch-last scratch, which is copied into ``out`` once.
-    """
-    n, n_out, n_in = out.shape
-    if not problem.small:
-        np.matmul(np.ascontiguousarray(left), np.ascontiguousarray(right), out=out)
-        gather(blocks, problem.rows, problem.cols, piece, out=out)
-        return
-    scratch, term = (new_array(n, n_out, n_in, batch_last=True) for _ in range(2))
-    # Batch-last views (rows, cols, n): the batch is the inner loop.
-    total, product, u, w = (a.transpose(1, 2, 0) for a in (scratch, term, left, right))
-    np.multiply(u[:, None, 0], w[None, 0], out=total)
-    for j in range(1, u.shape[1]):
-        np.add(total, np.multiply(u[:, None, j], w[None, j], out=product), out=total)
-    gather(blocks, problem.rows, problem.cols, piece, out=scratch)
-    np.copyto(out, scratch)
 
 
 @dataclass(frozen=True, eq=False)
@@ -357,21 +341,23 @@ class Coupling:
         """Number of interface constraints."""
         return self.constraint_rows.size
 
-    @cached_property
-    def minus_constraint_cols(self) -> SignedSelection:
-        """``-B^T``: gathered with the requested rows it gives ``-Y_o B^T`` directly."""
-        return self.constraint_cols.negated()
-
     @property
     def small(self) -> bool:
         """At most :data:`SMALL_UPDATE` multiply-adds per line: elementwise, batch-last."""
         return self.k * self.rows.size * self.cols.size <= SMALL_UPDATE
 
+    @cached_property
+    def augmented(self) -> tuple[SignedSelection, SignedSelection]:
+        """Rows and columns of ``[[G, V], [U, Y_oi]]`` (without the bushings)."""
+        return (SignedSelection.stack(self.constraint_rows, self.rows),
+                SignedSelection.stack(self.constraint_cols, self.cols))
+
     def bytes_per_line(self) -> int:
         """Working memory per batch entry of one piece, including its output rows."""
         n_out, n_in, k = self.rows.size, self.cols.size, self.k
-        scratch = 3 * n_out * n_in if self.small else 0
-        return _ITEM * (n_out * n_in + scratch + 2 * k * k + 3 * n_out * k + 5 * k * n_in)
+        if self.small:
+            return _ITEM * ((k + n_out) * (k + n_in) + 2 * n_out * n_in + 4 * k * n_in)
+        return _ITEM * (n_out * n_in + 2 * k * k + 3 * n_out * k + 5 * k * n_in)
 
 
 def couple_batch(blocks: Sequence[np.ndarray], problem: Coupling, batch: slice,
@@ -408,32 +394,68 @@ def couple_batch(blocks: Sequence[np.ndarray], problem: Coupling, batch: slice,
     for start in range(batch.start, batch.stop, step):
         piece = slice(start, min(start + step, batch.stop))
         local = slice(start - batch.start, piece.stop - batch.start)
-        condition[local] = _couple_piece(blocks, problem, piece, out[local], bushing)
+        couple = _couple_small if problem.small else _couple_large
+        condition[local] = couple(blocks, problem, piece, out[local], bushing)
     return condition
 
 
-def _couple_piece(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
+def _couple_large(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
                   out: np.ndarray, bushing: np.ndarray | None) -> np.ndarray:
-    layout = {"batch_last": problem.small}
-    interface = gather(blocks, problem.constraint_rows, problem.constraint_cols, piece,
-                       **layout)
+    """One BLAS product ``U (-G^-1 V)`` per line into ``out``, then ``out += Y_oi``."""
+    interface = gather(blocks, problem.constraint_rows, problem.constraint_cols, piece)
+    right = (gather(blocks, problem.constraint_rows, problem.cols, piece)
+             if problem.input_rows is None else _transposed_rows(blocks, problem, piece))
+    left = gather(blocks, problem.rows, problem.constraint_cols, piece)
+    condition, left, right = _solve_interface(interface, left, right, piece, bushing)
+    np.negative(right, out=right)
+    np.matmul(np.ascontiguousarray(left), np.ascontiguousarray(right), out=out)
+    gather(blocks, problem.rows, problem.cols, piece, out=out)  # += Y_oi, through views
+    return condition
+
+
+def _couple_small(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
+                  out: np.ndarray, bushing: np.ndarray | None) -> np.ndarray:
+    """Schur complement of ``G`` in ``[[G, V], [U, Y_oi]]``, elementwise over the batch."""
+    k = problem.k
+    augmented = gather(blocks, *problem.augmented, piece, batch_last=True)
+    interface, right = augmented[:, :k, :k], augmented[:, :k, k:]
+    left, result = augmented[:, k:, :k], augmented[:, k:, k:]
+    if problem.input_rows is not None:
+        right = _transposed_rows(blocks, problem, piece, batch_last=True)
+    condition, left, right = _solve_interface(interface, left, right, piece, bushing)
+    # result -= left @ right as k passes over (rows, cols, batch) views: long inner loops
+    h, u, w = (a.transpose(1, 2, 0) for a in (result, left, right))
+    product = np.empty_like(h)
+    for j in range(k):
+        np.subtract(h, np.multiply(u[:, None, j], w[None, j], out=product), out=h)
+    np.copyto(out, result)
+    return condition
+
+
+def _transposed_rows(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
+                     batch_last: bool = False) -> np.ndarray:
+    """``(Y_i B^T)^T``, the row block of eq. 10 (reciprocity assumed), shape (n, k, n_in)."""
+    return np.swapaxes(gather(blocks, problem.input_rows, problem.constraint_cols, piece,
+                              batch_last=batch_last), -1, -2)
+
+
+def _solve_interface(interface: np.ndarray, left: np.ndarray, right: np.ndarray,
+                     piece: slice, bushing: np.ndarray | None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Add the bushings to ``G``; return cond(G), ``U`` and ``G^-1 V``.
+
+    Lines whose interface is singular get ``U = 0`` and ``G^-1 V = 0``: they stay
+    uncoupled, and the caller reports them from the condition numbers.
+    """
     if bushing is not None:
         lines = np.arange(piece.start, piece.stop) % bushing.shape[0]
-        diagonal = np.arange(problem.k)
+        diagonal = np.arange(interface.shape[-1])
         interface[:, diagonal, diagonal] += bushing[lines]
     condition = condition_number(interface)
-    if problem.input_rows is None:
-        right = gather(blocks, problem.constraint_rows, problem.cols, piece, **layout)
-    else:
-        right = np.swapaxes(gather(blocks, problem.input_rows, problem.constraint_cols,
-                                   piece, **layout), -1, -2)
-    left = gather(blocks, problem.rows, problem.minus_constraint_cols, piece, **layout)
     solvable = condition < SINGULAR
     if np.all(solvable):
-        right = interface_solve(interface, right)
-    else:  # the unsolvable lines stay uncoupled: no update there
-        keep = solvable[:, None, None]
-        left, right = np.where(keep, left, 0.0), np.where(keep, right, 0.0)
-        right[solvable] = interface_solve(interface[solvable], right[solvable])
-    write_update(blocks, problem, piece, left, right, out)
-    return condition
+        return condition, left, interface_solve(interface, right)
+    keep = solvable[:, None, None]
+    left, right = np.where(keep, left, 0.0), np.where(keep, right, 0.0)
+    right[solvable] = interface_solve(interface[solvable], right[solvable])
+    return condition, left, right
