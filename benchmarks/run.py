@@ -5,11 +5,14 @@ Usage::
     python benchmarks/run.py [--quick] [--json FILE] [--case NAME ...] [--repeat N]
 
 Prints the machine (CPU, cores, BLAS), then a Markdown table with one row per
-case and variant, then the issue's targets with the measured figures.  Each
-(case, variant) runs in a fresh subprocess of this script (``--worker``), so its
-peak RSS (``VmHWM``: inputs included) is its own; inside it the variant runs
-``--repeat`` times and the median wall time is reported.  Every result except
-the floor's is checked against the directly assembled model in the same run.
+case and variant, then the issue's targets with the measured figures.  Each case
+runs in a fresh subprocess of this script (``--worker``), so cases do not
+contaminate each other; inside it the variants run round-robin ``--repeat``
+times and the median wall time of each is reported, with its peak RSS
+(``VmHWM``, inputs included, reset before each run).  Every result except the
+floor's is checked against the directly assembled model in the same run.  BLAS
+runs single-threaded unless ``--blas-threads`` says otherwise (the per-line
+products are small; on a shared machine threads only add contention).
 ``--quick`` shrinks every case so that the suite finishes in seconds (CI).
 
 The JSON file holds ``{"machine": {...}, "rows": [...], "targets": [...]}``, each
@@ -101,30 +104,34 @@ def reset_peak_rss() -> bool:
 
 
 def worker(case: str, quick: bool, repeat: int) -> list[dict[str, Any]]:
-    """Prepare one case, then run each variant ``repeat`` times and check its result.
+    """Prepare one case, then run its variants round-robin ``repeat`` times.
 
-    The peak RSS of a variant is measured from the prepared case (inputs included):
-    it is reset before each variant where the kernel allows it, otherwise it is the
-    peak of the process so far (``peak_rss_reset`` says which).
+    Round-robin repeats expose every variant to the same machine load.  The last
+    result of each variant is checked, then dropped before the next run.  The
+    peak RSS of a run is measured from the prepared case (inputs included): it is
+    reset before each run where the kernel allows it, otherwise it is the peak of
+    the process so far (``peak_rss_reset`` says which).
     """
     data = build(case, quick)
-    rows = []
-    for variant, run in data.variants().items():
-        reset = reset_peak_rss()
-        seconds, result = [], None
-        for _ in range(repeat):
-            result = None  # never hold two outputs at once
+    variants = data.variants()
+    rows = {name: {"case": case, "variant": name, "runs": [], "peak_rss_mb": 0.0,
+                   "check_error": None} for name in variants}
+    for rep in range(repeat):
+        for name, run in variants.items():
+            row = rows[name]
+            row["peak_rss_reset"] = reset_peak_rss()
             start = time.perf_counter()
             result = run()
-            seconds.append(time.perf_counter() - start)
-        peak = peak_rss_mb()
-        error = None if variant == "floor" else data.check(result)
-        result = None
-        rows.append({"case": case, "variant": variant, "seconds": statistics.median(seconds),
-                     "runs": seconds, "peak_rss_mb": peak, "peak_rss_reset": reset,
-                     "check_error": error,
-                     "check_passed": None if error is None else bool(error < TOLERANCE)})
-    return rows
+            row["runs"].append(time.perf_counter() - start)
+            row["peak_rss_mb"] = max(row["peak_rss_mb"], peak_rss_mb())
+            if rep == repeat - 1 and name != "floor":
+                row["check_error"] = data.check(result)
+            result = None
+    for row in rows.values():
+        row["seconds"] = statistics.median(row["runs"])
+        row["check_passed"] = (None if row["check_error"] is None
+                               else bool(row["check_error"] < TOLERANCE))
+    return list(rows.values())
 
 
 def skipped(case: str, quick: bool) -> dict[str, Any]:

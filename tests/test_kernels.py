@@ -172,10 +172,12 @@ def test_jetmundsen_can_return_the_second_label_of_a_rigid_pair():
     ["A0", "A1", "A3", "A4", "B0", "B1"],       # a few runs
     ["A0", "B0", "A1", "B1", "A2", "B2"],       # interleaved across substructures
 ])
-def test_index_forms_of_requested_dofs(selection):
+@pytest.mark.parametrize("piece_bytes", [1, kernels.PIECE_BYTES])  # one line per piece, or many
+def test_index_forms_of_requested_dofs(selection, piece_bytes, monkeypatch):
+    monkeypatch.setattr(kernels, "PIECE_BYTES", piece_bytes)
     data = Random.draw(np.random.default_rng(5), [6, 6], [2], batch=(2,), n_lines=5)
     assembly = data.assembly()
-    for outputs, inputs in ((selection, ["A1", "B4"]), (["B5", "A3"], selection)):
+    for outputs, inputs in ((selection, ["A1", "B4", "B0", "A2"]), (["B5", "A3", "A4"], selection)):
         values, _ = coupled_values(assembly, data.blocks, outputs, inputs)
         assert_close(values, data.dense(outputs, inputs))
 

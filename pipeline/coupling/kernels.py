@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from scipy.linalg import blas
 
 #: Interface condition number from which a line is treated as singular (fewer than
 #: ~3 digits left).
@@ -408,9 +409,32 @@ def _couple_large(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
     left = gather(blocks, problem.rows, problem.constraint_cols, piece)
     condition, left, right = _solve_interface(interface, left, right, piece, bushing)
     np.negative(right, out=right)
+    if out.shape[0] == 1 and out[0].flags.c_contiguous:
+        # One line per piece (it exceeds the cache): write Y_oi once, then one BLAS
+        # call C = U (-G^-1 V) + C (numpy's matmul has no beta) on C^T = out[0].T.
+        _assign_uncoupled(blocks, problem, piece, out)
+        product = blas.zgemm(1.0, right[0].T, left[0].T, beta=1.0, c=out[0].T,
+                             overwrite_c=True)
+        if not np.shares_memory(product, out):
+            out[0] = product.T
+        return condition
     np.matmul(np.ascontiguousarray(left), np.ascontiguousarray(right), out=out)
     gather(blocks, problem.rows, problem.cols, piece, out=out)  # += Y_oi, through views
     return condition
+
+
+def _assign_uncoupled(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
+                      out: np.ndarray) -> None:
+    """``out = Y_oi``, one write per entry: block views where substructures match, else 0."""
+    pairs = [(r, c) for r in problem.rows.parts for c in problem.cols.parts]
+    if not all(isinstance(r.target, slice) and isinstance(c.target, slice)
+               for r, c in pairs):
+        out[...] = 0.0
+        gather(blocks, problem.rows, problem.cols, piece, out=out)
+        return
+    for r, c in pairs:
+        out[:, r.target, c.target] = (blocks[r.block][(piece, *_index(r.local, c.local))]
+                                      if r.block == c.block else 0.0)
 
 
 def _couple_small(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
