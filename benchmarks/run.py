@@ -168,6 +168,8 @@ def machine() -> dict[str, Any]:
                     if blas.get(key)}
     info["threads_env"] = {key: os.environ[key] for key in THREAD_VARIABLES
                            if key in os.environ}
+    if hasattr(os, "getloadavg"):
+        info["load_average_1_5_15min"] = [round(x, 2) for x in os.getloadavg()]
     try:
         import threadpoolctl
         info["threadpools"] = [{key: pool.get(key) for key in
@@ -296,6 +298,9 @@ def main(argv: list[str] | None = None) -> int:
     for t in found:
         verdict = {True: "met", False: "MISSED", None: "not measured"}[t["met"]]
         print(f"- {t['target']}: {_fmt(t['value'], '.3g')} -> {verdict}")
+    if hasattr(os, "getloadavg"):
+        info["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
+        print(f"\nload average after the run (1, 5, 15 min): {info['load_average_after']}")
     if args.json:
         args.json.write_text(json.dumps({"machine": info, "quick": args.quick, "rows": rows,
                                          "targets": found}, indent=2))

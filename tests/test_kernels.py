@@ -177,7 +177,8 @@ def test_index_forms_of_requested_dofs(selection, piece_bytes, monkeypatch):
     monkeypatch.setattr(kernels, "PIECE_BYTES", piece_bytes)
     data = Random.draw(np.random.default_rng(5), [6, 6], [2], batch=(2,), n_lines=5)
     assembly = data.assembly()
-    for outputs, inputs in ((selection, ["A1", "B4", "B0", "A2"]), (["B5", "A3", "A4"], selection)):
+    for outputs, inputs in ((selection, ["A1", "B4", "B0", "A2"]),
+                            (["B5", "A3", "A4"], selection)):
         values, _ = coupled_values(assembly, data.blocks, outputs, inputs)
         assert_close(values, data.dense(outputs, inputs))
 

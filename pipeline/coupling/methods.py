@@ -137,9 +137,11 @@ def couple_chunks(
                       memory_budget_mb)
     problem = _problem(step.assembly, step.outputs, step.inputs, step.transpose_rows)
     blocks, frequency = step.blocks(), step.frequency
-    row_bytes = 16 * len(step.outputs) * len(step.inputs) + problem.bytes_per_line()
-    n_chunk = int(max(1, min(frequency.size, memory_budget_mb * 1e6 // row_bytes)))
-    buffer = np.empty((n_chunk, len(step.outputs), len(step.inputs)), dtype=np.complex128)
+    shape = (len(step.outputs), len(step.inputs))
+    row_bytes = np.dtype(np.complex128).itemsize * shape[0] * shape[1]
+    n_chunk = int(max(1, min(frequency.size, memory_budget_mb * 1e6
+                             // (row_bytes + problem.bytes_per_line()))))
+    buffer = np.empty((n_chunk, *shape), dtype=np.complex128)
     bushing = step.assembly.bushing_receptance()
     worst = np.zeros(frequency.size)
     for start in range(0, frequency.size, n_chunk):
