@@ -35,6 +35,10 @@ class IngestError(PipelineError, ValueError):
     """A file could not be read; the message names the file and record."""
 
 
+class FilterError(PipelineError, ValueError):
+    """A noise filter cannot run on the FRF or parameters it was given."""
+
+
 class SingularInterfaceError(PipelineError, ValueError):
     """The interface matrix cannot be solved at some frequency lines."""
 

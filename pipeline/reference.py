@@ -27,8 +27,9 @@ class Modes:
 
     Attributes
     ----------
-    undamped_hz : ndarray, shape (n_dof,)
-        Undamped natural frequencies from ``K phi = w^2 M phi``, Hz.
+    undamped_hz : ndarray, shape (n_modes_undamped,)
+        Undamped natural frequencies from ``K phi = w^2 M phi``, Hz, one per
+        mass-carrying mode (``n_dof`` when the mass matrix is regular).
     damped_hz : ndarray, shape (n_modes,)
         Damped natural frequencies ``|Im(lambda)| / 2 pi`` of the underdamped modes, Hz.
     damping_ratio : ndarray, shape (n_modes,)
@@ -151,15 +152,31 @@ def modal_complex(model: LumpedModel, frequency: np.ndarray,
     return FRF(frequency, values, outputs, inputs, name="modal-complex")
 
 
+def _finite(eigenvalues: np.ndarray) -> np.ndarray:
+    """Drop the infinite eigenvalues that a singular mass matrix (massless DoFs) adds."""
+    return eigenvalues[np.isfinite(eigenvalues)]
+
+
 def modes(model: LumpedModel) -> Modes:
-    """Undamped and damped natural frequencies and damping ratios of a model."""
-    undamped = np.sqrt(np.clip(scipy.linalg.eigh(model.stiffness, model.mass,
-                                                 eigvals_only=True), 0.0, None))
-    eigenvalues = _state_space_modes(model)[0]
+    """Undamped and damped natural frequencies and damping ratios of a model.
+
+    Massless DoFs (a singular mass matrix, e.g. the suspension tops with
+    ``m_d = 0``) are allowed: the eigenproblems are solved as generalised
+    problems and their infinite eigenvalues dropped, so ``undamped_hz`` has one
+    entry per mass-carrying mode and overdamped (real) poles are left out of
+    ``damped_hz``.
+    """
+    n = len(model.dofs)
+    undamped = np.sort(_finite(scipy.linalg.eigvals(model.stiffness, model.mass)).real)
+    identity, zeros = np.eye(n), np.zeros((n, n))
+    # first-order form s [[I, 0], [0, M]] x = [[0, I], [-K, -C]] x, regular for singular M
+    eigenvalues = _finite(scipy.linalg.eigvals(
+        np.block([[zeros, identity], [-model.stiffness, -model.damping]]),
+        np.block([[identity, zeros], [zeros, model.mass]])))
     oscillating = eigenvalues[eigenvalues.imag > 0]
     oscillating = oscillating[np.argsort(oscillating.imag)]
-    return Modes(undamped / (2 * np.pi), oscillating.imag / (2 * np.pi),
-                 -oscillating.real / np.abs(oscillating))
+    return Modes(np.sqrt(np.clip(undamped, 0.0, None)) / (2 * np.pi),
+                 oscillating.imag / (2 * np.pi), -oscillating.real / np.abs(oscillating))
 
 
 #: Reference solvers by method name.
