@@ -48,7 +48,8 @@ def reciprocal(frf: FRF) -> FRF:
     square = frf.values[:, rows][:, :, cols]
     antisymmetric = (square - np.swapaxes(square, 1, 2)) / 2.0
     values = np.array(frf.values)
-    values[np.ix_(np.arange(frf.frequency.size), rows, cols)] = square - antisymmetric
+    values[np.ix_(np.arange(frf.frequency.size), rows, cols)] = (
+        (square + np.swapaxes(square, 1, 2)) / 2.0)
     norm = np.linalg.norm(square, axis=(1, 2))
     record = {"name": "reciprocal", "dofs": dofs, "antisymmetric": antisymmetric,
               "reciprocity_error": np.linalg.norm(antisymmetric, axis=(1, 2))
