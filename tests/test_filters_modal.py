@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import pyuff
 
 from pipeline import reference
 from pipeline.errors import FilterError
 from pipeline.filters import last_record, modal
 from pipeline.frf import FRF
+from pipeline.io.uff import read_uff
 from pipeline.models import half_car
 from tests.conftest import ROOT
 
@@ -121,23 +121,11 @@ def test_modal_bad_parameters_name_the_fix(suspension, kwargs, message):
         modal(exact, **kwargs)
 
 
-def read_uff(path) -> FRF:
-    """Function-type-4 records of a UFF file as one accelerance FRF (pyuff directly)."""
-    sets = [s for s in pyuff.UFF(str(path)).read_sets() if s["type"] == 58]
-    frequency = np.asarray(sets[0]["x"], dtype=np.float64)
-    outputs = tuple(dict.fromkeys(f"{s['rsp_node']}:{s['rsp_dir']}" for s in sets))
-    inputs = tuple(dict.fromkeys(f"{s['ref_node']}:{s['ref_dir']}" for s in sets))
-    values = np.zeros((frequency.size, len(outputs), len(inputs)), dtype=np.complex128)
-    for s in sets:
-        o = outputs.index(f"{s['rsp_node']}:{s['rsp_dir']}")
-        i = inputs.index(f"{s['ref_node']}:{s['ref_dir']}")
-        values[:, o, i] = s["data"]
-    return FRF(frequency, values, outputs, inputs, kind="accelerance", name=path.name)
-
-
-#: Real files, the model order they need, and the fit each gives (computed once).
+#: Real files and the model order they need.
 REAL_FILES = {"ufffiles_jl/dataset58_ufb.ufb": 40,  # 2 x 1, noisy: needs over-modelling
               "pyuff/measurement.uff": 20}          # 1 x 3, six sharp modes
+#: Exports whose units are in a separate header file.
+UNITS_FILES = {"ufffiles_jl/dataset58_ufb.ufb": "ufffiles_jl/dataset151_164.unv"}
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +134,8 @@ def real_fits():
     floor and deep anti-resonances, where 1/|H| weights would chase the noise."""
     fits = {}
     for name, max_order in REAL_FILES.items():
-        measured = read_uff(REAL / name)
+        units = UNITS_FILES.get(name)
+        measured = read_uff(REAL / name, units_file=None if units is None else REAL / units)
         fits[name] = measured, modal(measured, max_order=max_order, weighting="absolute")
     return fits
 
