@@ -157,3 +157,10 @@ def test_modal_fits_the_six_modes_of_measurement_uff(real_fits):
     peaks = [51.5, 142.2, 278.7, 460.4, 687.2, 958.5]  # |H| maxima of the file, Hz
     np.testing.assert_allclose(record["damped_hz"], peaks, atol=1.0)
     assert record["fit_error"] < 0.05
+
+
+def test_reference_modes_allow_the_massless_suspension_tops(paper):
+    truth = reference.modes(half_car.suspension(paper))  # m_d = 0: singular mass matrix
+    wheel_hop = np.sqrt([paper.K_tf / paper.m_uf, paper.K_tr / paper.m_ur]) / (2 * np.pi)
+    np.testing.assert_allclose(truth.undamped_hz, wheel_hop, rtol=1e-12)
+    assert truth.damped_hz.shape == truth.damping_ratio.shape == (2,)

@@ -172,9 +172,9 @@ def modal(
     target = frf.frequency if axis is None else check_frequency_axis(axis, "modal axis")
     values = model.synthesise(target) * data.scale
     result = FRF(target, values, frf.outputs, frf.inputs, kind=frf.kind, name=frf.name)
-    record = _record(model, diagram, index, support, data, band, max_order, approximate_hz,
+    record = _record(model, diagram, support, data, band, max_order, approximate_hz,
                      weighting)
-    record["refinement_improvement"] = improvement
+    record["refinement_improvement"] = improvement  # residual after / before (1: no refine)
     if record["fit_error"] > POOR_FIT:
         LOG.warning("modal: FRF %r is fitted with a weighted relative residual of %.2g; the "
                     "data may be noise-dominated, or try weighting=%r or another max_order",
@@ -274,7 +274,7 @@ def _check_parameters(max_order: int, weighting: str, coherence_threshold: float
         raise FilterError("modal: " + "; ".join(problems))
 
 
-def _record(model: lsfd.ModalModel, diagram: StabilisationDiagram, index: np.ndarray,
+def _record(model: lsfd.ModalModel, diagram: StabilisationDiagram,
             support: np.ndarray, data: FitData, band: tuple[float, float], max_order: int,
             approximate_hz: Sequence[float] | None, weighting: str) -> dict[str, object]:
     poles = model.poles
