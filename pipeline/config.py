@@ -97,6 +97,64 @@ class ReportSection:
     components: tuple[tuple[str, str], ...] = _doc("(output, input) pairs to plot")
 
 
+NoiseModelName = Literal["proportional", "floor", "calibration", "test-rig"]
+NoisePlacement = Literal["all", "interface", "internal", "substructures"]
+NoiseMethod = Literal["lm-fbs", "jetmundsen", "jetmundsen-measured", "primal"]
+
+
+@dataclass(frozen=True)
+class TestRigSection:
+    """``[noise.cases.test_rig]``: the simulated measurement of a ``test-rig`` case."""
+
+    __test__ = False  # not a pytest test class, despite its name
+
+    averages: int = _doc("Welch segments (>= 2)", 16)
+    overlap: float = _doc("fraction of a segment shared by neighbours, 0 <= overlap < 1", 0.5)
+    window: str = _doc("segment window, a scipy.signal.get_window name", "hann")
+    quantity: Literal["accelerance", "receptance"] = _doc(
+        "what the response sensors measure", "accelerance")
+
+
+@dataclass(frozen=True)
+class NoiseCase:
+    """``[[noise.cases]]``: one noise model (or composition), scanned over levels."""
+
+    models: tuple[NoiseModelName, ...] = _doc(
+        "noise models applied in order, each at the scanned level")
+    levels: tuple[float, ...] = _doc(
+        "levels: relative std (proportional, floor, calibration) or sensor noise RMS / "
+        "response RMS (test-rig)")
+    name: str = _doc("name in noise.parquet's noise_model column (default: models joined "
+                     "by '+')", "")
+    placement: NoisePlacement = _doc("entries that receive noise", "all")
+    substructures: tuple[str, ...] = _doc(
+        "substructure names, for placement = 'substructures'", ())
+    reciprocal: bool = _doc("make noisy blocks symmetric (measure i <= j only)", False)
+    trials: int = _doc("Monte Carlo trials of this case (0 = noise.trials)", 0)
+    test_rig: TestRigSection | None = _doc("test-rig settings (test-rig model only)", None)
+
+    @property
+    def label(self) -> str:
+        """The case's name, or its models joined by '+'."""
+        return self.name or "+".join(self.models)
+
+
+@dataclass(frozen=True)
+class NoiseSection:
+    """``[noise]``: a Monte Carlo noise-injection study (optional)."""
+
+    seed: int = _doc("root of the numpy.random.SeedSequence of every draw")
+    cases: tuple[NoiseCase, ...] = _doc("noise cases")
+    trials: int = _doc("Monte Carlo trials per case and level", 1000)
+    methods: tuple[NoiseMethod, ...] = _doc(
+        "coupling methods compared on the same draws",
+        ("lm-fbs", "jetmundsen", "jetmundsen-measured", "primal"))
+    components: tuple[tuple[str, str], ...] = _doc(
+        "(output, input) pairs with statistics (default: report.components)", ())
+    memory_budget_mb: float = _doc("bound on the Monte Carlo working arrays, MB", 1024.0)
+    batch_trials: int = _doc("trials coupled per batch (0 = from memory_budget_mb)", 0)
+
+
 @dataclass(frozen=True)
 class StudyConfig:
     """A whole study file."""
@@ -107,6 +165,7 @@ class StudyConfig:
     coupling: CouplingSection = _doc("interfaces and coupling methods")
     reference: ReferenceSection = _doc("exact references")
     report: ReportSection = _doc("report contents")
+    noise: NoiseSection | None = _doc("noise-injection study (optional)", None)
     source: Path = field(default=Path("."), metadata={"internal": True})
 
     def resolve(self, path: str) -> Path:

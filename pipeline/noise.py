@@ -1,0 +1,391 @@
+"""Noise models for subsystem FRFs, and where they are applied.
+
+A noise model turns the clean receptance block of one substructure, for one
+Monte Carlo trial, into a noisy one; every random number comes from the
+:class:`numpy.random.Generator` passed in.  Models compose: a
+:class:`Perturbation` applies its models in order, keeps the clean value outside
+its placement mask and, when asked, makes the result reciprocal.
+
+Models (``level`` is dimensionless):
+
+``proportional``
+    Complex circular Gaussian error with std ``level * |Y_ij(f)|`` per entry and
+    line.
+``floor``
+    Additive complex Gaussian error with std ``level * max_f |Y_ij|`` per entry.
+``calibration``
+    A real gain error ``~ N(0, level^2)`` per response channel and per reference
+    channel, constant over frequency: ``Y_ij (1 + g_i) (1 + g_j)``.
+``test-rig``
+    A simulated measurement: band-limited random force, responses by exact
+    (circular) convolution, white sensor noise on each response with RMS
+    ``level`` times the response RMS (SNR = -20 log10(level) dB), FRF estimated
+    with the H1 estimator by Welch averaging (:func:`scipy.signal.csd`,
+    :func:`scipy.signal.welch`), with its ordinary coherence.  The error is
+    largest where the response is small: at anti-resonances and low coherence.
+
+Noise is drawn independently for every entry, so noisy data is not reciprocal
+(``Y_ij != Y_ji``) unless ``reciprocal=True`` copies the upper triangle of each
+block onto the lower one (only the entries ``i <= j`` are "measured").
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import scipy.fft
+import scipy.signal
+
+from pipeline.errors import DimensionError
+from pipeline.frf import FRF
+
+NOISE_MODELS = ("proportional", "floor", "calibration", "test-rig")
+PLACEMENTS = ("all", "interface", "internal", "substructures")
+#: Sample rate of the simulated test rig relative to the highest line (analyser convention).
+OVERSAMPLING = 2.56
+
+
+def complex_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Circular complex standard normal numbers, ``E|z|^2 = 1``, of the given shape."""
+    pair = rng.standard_normal((2,) + tuple(shape))
+    return (pair[0] + 1j * pair[1]) * np.sqrt(0.5)
+
+
+class NoiseModel(ABC):
+    """One source of FRF noise at a dimensionless ``level``."""
+
+    level: float
+
+    @abstractmethod
+    def perturb(self, values: np.ndarray, frequency: np.ndarray,
+                rng: np.random.Generator) -> np.ndarray:
+        """Noisy copy of one substructure's receptance for one trial.
+
+        Parameters
+        ----------
+        values : ndarray, shape (n_freq, n_out, n_in), complex
+            Receptance in m/N.
+        frequency : ndarray, shape (n_freq,)
+            Hz.
+        rng : numpy.random.Generator
+            The trial's generator; the model draws a fixed amount from it.
+
+        Returns
+        -------
+        ndarray, shape (n_freq, n_out, n_in), complex
+        """
+
+    def variance(self, values: np.ndarray) -> np.ndarray | None:
+        """``E|dY_ij|^2`` per line and entry, shape (n_freq, n_out, n_in), in (m/N)^2.
+
+        None when the model's errors are not independent zero-mean per entry
+        (then linear propagation does not apply).
+        """
+        return None
+
+
+@dataclass(frozen=True)
+class Proportional(NoiseModel):
+    """Complex Gaussian error with std ``level * |Y_ij(f)|``."""
+
+    level: float
+
+    def perturb(self, values: np.ndarray, frequency: np.ndarray,
+                rng: np.random.Generator) -> np.ndarray:
+        return values + self.level * np.abs(values) * complex_normal(rng, values.shape)
+
+    def variance(self, values: np.ndarray) -> np.ndarray:
+        return (self.level * np.abs(values)) ** 2
+
+
+@dataclass(frozen=True)
+class Floor(NoiseModel):
+    """Additive complex Gaussian error with std ``level * max_f |Y_ij|``."""
+
+    level: float
+
+    def _std(self, values: np.ndarray) -> np.ndarray:
+        return self.level * np.abs(values).max(axis=-3, keepdims=True)
+
+    def perturb(self, values: np.ndarray, frequency: np.ndarray,
+                rng: np.random.Generator) -> np.ndarray:
+        return values + self._std(values) * complex_normal(rng, values.shape)
+
+    def variance(self, values: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self._std(values) ** 2, values.shape)
+
+
+@dataclass(frozen=True)
+class Calibration(NoiseModel):
+    """Real gain errors per response and reference channel, constant over frequency."""
+
+    level: float
+
+    def perturb(self, values: np.ndarray, frequency: np.ndarray,
+                rng: np.random.Generator) -> np.ndarray:
+        response = 1.0 + self.level * rng.standard_normal(values.shape[-2])
+        reference = 1.0 + self.level * rng.standard_normal(values.shape[-1])
+        return values * response[:, None] * reference[None, :]
+
+
+@dataclass(frozen=True)
+class TestRig(NoiseModel):
+    """A simulated shaker test: random force, noisy responses, H1 by Welch averaging.
+
+    Each reference (input) channel is excited in its own run by a band-limited
+    white random force whose spectrum covers the study's lines; the responses
+    are computed by exact circular convolution (no leakage in the simulation
+    itself) and receive white Gaussian sensor noise.  The estimate is
+    ``H1 = P_xy / P_xx`` on the Welch grid, interpolated (real and imaginary
+    parts, linearly) onto the study's lines.
+
+    Parameters
+    ----------
+    level : float
+        Sensor noise RMS / response RMS of every response channel.
+    averages : int
+        Welch segments.
+    overlap : float
+        Fraction of a segment shared by neighbours, 0 <= overlap < 1.
+    window : str
+        Window of the segments (any :func:`scipy.signal.get_window` name).
+    quantity : {"accelerance", "receptance"}
+        What the response sensors measure (accelerometers: accelerance).
+    """
+
+    __test__ = False  # not a pytest test class, despite its name
+
+    level: float
+    averages: int = 16
+    overlap: float = 0.5
+    window: str = "hann"
+    quantity: Literal["accelerance", "receptance"] = "accelerance"
+
+    def grid(self, frequency: np.ndarray) -> tuple[float, int, int, int]:
+        """``(sample rate Hz, segment length, overlap samples, record length)``.
+
+        The segment length makes the Welch line spacing equal to the study's.
+
+        Raises
+        ------
+        DimensionError
+            If the frequency axis is not uniformly spaced.
+        """
+        step = np.diff(frequency)
+        if step.size == 0 or not np.allclose(step, step[0], rtol=1e-9, atol=0.0):
+            raise DimensionError("the test-rig noise model simulates a Welch estimate, which "
+                                 "needs a uniformly spaced frequency axis; resample the FRFs "
+                                 "onto a linear axis first")
+        segment = int(np.ceil(OVERSAMPLING * frequency[-1] / step[0]))
+        segment += segment % 2
+        sample_rate = segment * step[0]
+        shared = int(round(self.overlap * segment))
+        return sample_rate, segment, shared, segment + (self.averages - 1) * (segment - shared)
+
+    def _sensor_factor(self, frequency: np.ndarray) -> np.ndarray:
+        """Receptance -> sensor quantity factor, shape (n_freq, 1, 1)."""
+        if self.quantity == "receptance":
+            return np.ones((frequency.size, 1, 1))
+        return -((2.0 * np.pi * frequency[:, None, None]) ** 2)
+
+    def noise_to_signal(self, values: np.ndarray, frequency: np.ndarray) -> np.ndarray:
+        """Expected ``S_nn / (|H|^2 S_xx)`` per line and entry of the simulation.
+
+        With a band-limited white force over ``B = f_max - f_min`` and sensor noise
+        white up to Nyquist, ``S_nn / S_xx = 2 level^2 B mean_B(|H|^2) / f_s``, so the
+        ordinary coherence is ``1 / (1 + ratio)`` and, for ``n`` non-overlapping
+        averages, the H1 error has ``E|H1 - H|^2 / |H|^2 = ratio / (n - 1)``.
+
+        Returns
+        -------
+        ndarray, shape (n_freq, n_out, n_in)
+        """
+        sample_rate = self.grid(frequency)[0]
+        power = np.abs(self._sensor_factor(frequency) * values) ** 2
+        band = frequency[-1] - frequency[0]
+        return 2.0 * self.level**2 * band * power.mean(axis=0) / (sample_rate * power)
+
+    def measure(self, values: np.ndarray, frequency: np.ndarray,
+                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Simulate the test and estimate the FRF.
+
+        Parameters
+        ----------
+        values : ndarray, shape (n_freq, n_out, n_in), complex
+            True receptance, m/N.
+        frequency : ndarray, shape (n_freq,)
+            Uniformly spaced lines, Hz.
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        estimate : ndarray, shape (n_freq, n_out, n_in), complex
+            H1 receptance estimate, m/N.
+        coherence : ndarray, shape (n_freq, n_out, n_in)
+            Estimated ordinary coherence, 0..1.
+        """
+        sample_rate, segment, shared, n_samples = self.grid(frequency)
+        record = np.fft.rfftfreq(n_samples, 1.0 / sample_rate)
+        band = np.flatnonzero((record >= frequency[0]) & (record <= frequency[-1]))
+        factor = self._sensor_factor(frequency)
+        n_out, n_in = values.shape[1:]
+        force = np.zeros((n_in, record.size), dtype=np.complex128)
+        force[:, band] = complex_normal(rng, (n_in, band.size))
+        spectrum = np.zeros((n_in, n_out, record.size), dtype=np.complex128)
+        spectrum[..., band] = _interpolate(record[band], frequency, factor * values).transpose(2, 1, 0) \
+            * force[:, None, band]
+        x = scipy.fft.irfft(force, n_samples, axis=-1)
+        y = scipy.fft.irfft(spectrum, n_samples, axis=-1)
+        rms = np.sqrt(np.mean(y**2, axis=-1, keepdims=True))
+        y += self.level * rms * rng.standard_normal(y.shape)
+        options = {"fs": sample_rate, "window": self.window, "nperseg": segment,
+                   "noverlap": shared, "detrend": False, "axis": -1}
+        lines, pxx = scipy.signal.welch(x, **options)
+        pyy = scipy.signal.welch(y, **options)[1]
+        pxy = scipy.signal.csd(x[:, None, :], y, **options)[1]
+        estimate = (pxy / pxx[:, None, :]).transpose(2, 1, 0)
+        coherence = (np.abs(pxy) ** 2 / (pxx[:, None, :] * pyy)).transpose(2, 1, 0)
+        estimate = _interpolate(frequency, lines, estimate)
+        coherence = np.clip(_interpolate(frequency, lines, coherence), 0.0, 1.0)
+        return estimate / factor, coherence
+
+    def perturb(self, values: np.ndarray, frequency: np.ndarray,
+                rng: np.random.Generator) -> np.ndarray:
+        return self.measure(values, frequency, rng)[0]
+
+
+def _interpolate(new: np.ndarray, old: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Linear interpolation along axis 0 (real and imaginary parts), any trailing shape."""
+    flat = values.reshape(old.size, -1)
+    weights = np.interp(new, old, np.arange(old.size, dtype=np.float64))
+    left = np.clip(np.floor(weights).astype(np.intp), 0, max(old.size - 2, 0))
+    fraction = (weights - left)[:, None]
+    right = np.minimum(left + 1, old.size - 1)
+    result = flat[left] * (1.0 - fraction) + flat[right] * fraction
+    return result.reshape((new.size,) + values.shape[1:])
+
+
+#: Noise model classes by config name.
+MODEL_CLASSES: dict[str, type[NoiseModel]] = {
+    "proportional": Proportional,
+    "floor": Floor,
+    "calibration": Calibration,
+    "test-rig": TestRig,
+}
+
+
+def interface_dofs(interfaces: Sequence[Sequence[str]]) -> frozenset[str]:
+    """Every DoF that appears in an interface pair."""
+    return frozenset(label for pair in interfaces for label in pair)
+
+
+def placement_masks(frfs: Sequence[FRF], interfaces: Sequence[Sequence[str]],
+                    placement: str, substructures: Sequence[str] = ()) -> tuple[np.ndarray, ...]:
+    """Which entries of each substructure block receive noise.
+
+    Parameters
+    ----------
+    frfs : sequence of FRF
+        The substructures.
+    interfaces : sequence of (dof_a, dof_b)
+    placement : {"all", "interface", "internal", "substructures"}
+        ``interface``: entries whose output and input are both interface DoFs
+        (the entries of ``B Y B^T``); ``internal``: every other entry;
+        ``substructures``: every entry of the substructures named in
+        ``substructures``.
+    substructures : sequence of str
+        Names (``FRF.name``) for ``placement="substructures"``.
+
+    Returns
+    -------
+    tuple of ndarray of bool, each shape (n_out_s, n_in_s)
+    """
+    if placement not in PLACEMENTS:
+        raise DimensionError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
+    shared = interface_dofs(interfaces)
+    masks = []
+    for frf in frfs:
+        on_interface = (np.isin(frf.outputs, list(shared))[:, None]
+                        & np.isin(frf.inputs, list(shared))[None, :])
+        mask = {"all": np.ones_like(on_interface), "interface": on_interface,
+                "internal": ~on_interface,
+                "substructures": np.full_like(on_interface, frf.name in substructures)}
+        masks.append(mask[placement])
+    return tuple(masks)
+
+
+def make_reciprocal(values: np.ndarray) -> np.ndarray:
+    """Copy the upper triangle (``i < j``) onto the lower one, shape (..., n, n)."""
+    if values.shape[-1] != values.shape[-2]:
+        raise DimensionError(f"reciprocal noise needs square blocks with the same output and "
+                             f"input DoFs, got shape {values.shape[-2:]}; set reciprocal = "
+                             "false for this case")
+    rows, cols = np.tril_indices(values.shape[-1], -1)
+    result = values.copy()
+    result[..., rows, cols] = values[..., cols, rows]
+    return result
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Composed noise models, a placement and the reciprocity option.
+
+    Parameters
+    ----------
+    models : tuple of NoiseModel
+        Applied in order to each substructure block.
+    masks : tuple of ndarray of bool, each shape (n_out_s, n_in_s)
+        Entries that receive noise (see :func:`placement_masks`).
+    reciprocal : bool
+        Make every noisy block symmetric (see :func:`make_reciprocal`).
+    """
+
+    models: tuple[NoiseModel, ...]
+    masks: tuple[np.ndarray, ...] = field(repr=False)
+    reciprocal: bool = False
+
+    def draw(self, blocks: Sequence[np.ndarray], frequency: np.ndarray,
+             rng: np.random.Generator) -> list[np.ndarray]:
+        """One trial's noisy blocks.
+
+        Parameters
+        ----------
+        blocks : sequence of ndarray, each shape (n_freq, n_out_s, n_in_s)
+            Clean receptances, m/N.
+        frequency : ndarray, shape (n_freq,)
+        rng : numpy.random.Generator
+            The trial's generator.  The amount drawn does not depend on the
+            placement, so the same seed gives the same draws for any mask.
+
+        Returns
+        -------
+        list of ndarray, each shape (n_freq, n_out_s, n_in_s)
+        """
+        noisy = []
+        for block, mask in zip(blocks, self.masks):
+            values = block
+            for model in self.models:
+                values = model.perturb(values, frequency, rng)
+            values = np.where(mask, values, block)
+            noisy.append(make_reciprocal(values) if self.reciprocal else values)
+        return noisy
+
+    def variance(self, blocks: Sequence[np.ndarray]) -> list[np.ndarray] | None:
+        """First-order ``E|dY|^2`` per block (zero outside the mask), or None.
+
+        Returns
+        -------
+        list of ndarray, each shape (n_freq, n_out_s, n_in_s), or None when a
+        model's errors are not independent per entry.
+        """
+        result = []
+        for block, mask in zip(blocks, self.masks):
+            parts = [model.variance(block) for model in self.models]
+            if any(part is None for part in parts):
+                return None
+            result.append(np.where(mask, sum(parts), 0.0))
+        return result

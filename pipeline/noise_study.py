@@ -1,0 +1,478 @@
+"""Monte Carlo noise-injection study: noisy subsystem FRFs through each coupling method.
+
+For every noise case and level, ``n_trials`` noisy draws of the subsystem
+receptances are coupled by every method on the *same* draws and compared, line by
+line, with the exact noise-free assembly ``H_exact``.  Per method, case, level,
+component and line the study reports the median, 95th percentile and RMS of the
+pointwise relative error ``|H - H_exact| / |H_exact|`` and the median magnitude
+ratio ``|H| / |H_exact|`` (bias), beside the first-order (linear) propagation of
+the input variances through LM-FBS (Voormeeren, de Klerk & Rixen, "Uncertainty
+quantification in experimental frequency based substructuring", MSSP 24(1), 2010):
+with ``G = B Y B^T``, ``P = I - Y B^T G^-1 B`` and ``Q = I - B^T G^-1 B Y``, the
+coupled error is ``dY_c = P dY Q`` to first order.
+
+Reproducibility: the draws of trial ``t`` of level ``l`` of case ``c`` come from
+``numpy.random.SeedSequence(seed, spawn_key=(c, l, t))`` alone, the trial's
+generator covers the whole frequency axis, and statistics are taken over the full
+trial axis; so the same seed gives bitwise the same statistics whatever the
+trial batch size and frequency chunking.
+
+Methods:
+``lm-fbs``
+    ``Y - (Y B^T) (B Y B^T)^-1 (B Y)`` with the measured rows ``B Y``.
+``jetmundsen``
+    Jetmundsen's eq. 10 as printed: the row block is the transpose of the column
+    block (reciprocity assumed, fewer FRFs to measure),
+    :mod:`pipeline.coupling.jetmundsen`.
+``jetmundsen-measured``
+    Eq. 10 with the measured row block: algebraically LM-FBS, computed blockwise.
+``primal``
+    Impedance coupling, :mod:`pipeline.coupling.primal`.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from pipeline.compare import peaks
+from pipeline.config import NoiseCase, NoiseSection, StudyConfig
+from pipeline.coupling.assembly import Assembly
+from pipeline.coupling.jetmundsen import jetmundsen_values
+from pipeline.coupling.kernels import SignedSelection, gather
+from pipeline.coupling.methods import coupled_values
+from pipeline.coupling.primal import primal_values
+from pipeline.frf import FRF
+from pipeline.noise import (MODEL_CLASSES, Perturbation, TestRig, placement_masks)
+
+logger = logging.getLogger(__name__)
+
+NOISE_METHODS = ("lm-fbs", "jetmundsen", "jetmundsen-measured", "primal")
+#: Columns of ``noise.parquet`` (contract).
+NOISE_COLUMNS = ("method", "noise_model", "level", "output", "input", "frequency_hz",
+                 "n_trials", "rel_error_median", "rel_error_p95", "rel_error_rms",
+                 "magnitude_ratio_median", "linear_rel_error_std")
+#: Quantiles of |H| / |H_exact| kept for the report's percentile bands.
+BAND_QUANTILES = (0.05, 0.5, 0.95)
+#: Precision of the per-trial errors held for the quantiles.
+STORE_DTYPE = np.dtype(np.float32)
+#: Amplification peaks reported per component.
+N_AMPLIFICATION_PEAKS = 3
+
+
+# --------------------------------------------------------------------- methods
+def _lm_fbs(assembly: Assembly, blocks: Sequence[np.ndarray], outputs: Sequence[str],
+            inputs: Sequence[str], memory_budget_mb: float) -> np.ndarray:
+    return coupled_values(assembly, blocks, outputs, inputs,
+                          memory_budget_mb=memory_budget_mb)[0]
+
+
+def _primal(assembly: Assembly, blocks: Sequence[np.ndarray], outputs: Sequence[str],
+            inputs: Sequence[str], memory_budget_mb: float) -> np.ndarray:
+    return primal_values(assembly, blocks, outputs, inputs, memory_budget_mb=memory_budget_mb)
+
+
+#: Array-level coupling by method name: ``(assembly, blocks, outputs, inputs,
+#: memory_budget_mb) -> values`` of shape (..., n_freq, n_outputs, n_inputs).
+#: The Jetmundsen variants are computed together by :func:`couple_all`.
+COUPLERS: dict[str, Callable[..., np.ndarray]] = {"lm-fbs": _lm_fbs, "primal": _primal}
+#: Row block of eq. 10 (:mod:`pipeline.coupling.jetmundsen`) per Jetmundsen variant.
+JETMUNDSEN_ROWS = {"jetmundsen": "transposed", "jetmundsen-measured": "measured"}
+
+
+def trial_generator(seed: int, case: int, level: int, trial: int) -> np.random.Generator:
+    """The generator of one trial: ``SeedSequence(seed, spawn_key=(case, level, trial))``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(case, level, trial)))
+
+
+# ----------------------------------------------------------------- setup
+@dataclass(frozen=True, eq=False)
+class NoiseProblem:
+    """The clean subsystems, the assembly and the exact answer a noise study perturbs.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        Substructures (clean FRFs) and interface pairs.
+    exact : FRF
+        Exact receptance of the assembly (m/N) on the same axis.
+    components : tuple of (output, input)
+        Components with statistics.
+    """
+
+    assembly: Assembly
+    exact: FRF
+    components: tuple[tuple[str, str], ...]
+
+    @property
+    def frequency(self) -> np.ndarray:
+        """Lines in Hz, shape (n_freq,)."""
+        return self.exact.frequency
+
+    @property
+    def blocks(self) -> list[np.ndarray]:
+        """Clean receptances, each shape (n_freq, n_out_s, n_in_s)."""
+        return [frf.values for frf in self.assembly.frfs]
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """Distinct outputs of the components."""
+        return tuple(dict.fromkeys(out for out, _ in self.components))
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Distinct inputs of the components."""
+        return tuple(dict.fromkeys(inp for _, inp in self.components))
+
+    def component_index(self) -> tuple[np.ndarray, np.ndarray]:
+        """Row and column of each component in the ``outputs x inputs`` result."""
+        return (np.array([self.outputs.index(o) for o, _ in self.components]),
+                np.array([self.inputs.index(i) for _, i in self.components]))
+
+    def exact_components(self) -> np.ndarray:
+        """``H_exact`` per line and component, shape (n_freq, n_comp)."""
+        return np.stack([self.exact.component(o, i) for o, i in self.components], axis=-1)
+
+
+def perturbation(case: NoiseCase, level: float, frfs: Sequence[FRF],
+                 interfaces: Sequence[Sequence[str]]) -> Perturbation:
+    """The :class:`Perturbation` of one case at one level."""
+    rig = case.test_rig
+    models = []
+    for name in case.models:
+        if name == "test-rig" and rig is not None:
+            models.append(TestRig(level, averages=rig.averages, overlap=rig.overlap,
+                                  window=rig.window, quantity=rig.quantity))
+        else:
+            models.append(MODEL_CLASSES[name](level))
+    masks = placement_masks(frfs, interfaces, case.placement, case.substructures)
+    return Perturbation(tuple(models), masks, case.reciprocal)
+
+
+# ------------------------------------------------------------ Monte Carlo
+@dataclass
+class LevelStatistics:
+    """Statistics of one case at one level, arrays of shape (n_methods, n_freq, n_comp).
+
+    Attributes
+    ----------
+    case, level, n_trials : str, float, int
+    methods : tuple of str
+    rel_error_median, rel_error_p95, rel_error_rms : ndarray
+        Of ``|H - H_exact| / |H_exact|`` over trials.
+    magnitude_ratio : ndarray, shape (n_quantiles, n_methods, n_freq, n_comp)
+        Quantiles :data:`BAND_QUANTILES` of ``|H| / |H_exact|``.
+    linear_rel_error_std : ndarray, shape (n_freq, n_comp), or None
+        First-order std of ``|H - H_exact| / |H_exact|`` for lm-fbs.
+    max_difference : dict of str to float
+        Largest ``|H_method - H_lm-fbs| / |H_exact|`` over trials, lines, components.
+    """
+
+    case: str
+    level: float
+    n_trials: int
+    methods: tuple[str, ...]
+    rel_error_median: np.ndarray
+    rel_error_p95: np.ndarray
+    rel_error_rms: np.ndarray
+    magnitude_ratio: np.ndarray
+    linear_rel_error_std: np.ndarray | None
+    max_difference: dict[str, float] = field(default_factory=dict)
+
+    def ratio_median(self) -> np.ndarray:
+        """Median of ``|H| / |H_exact|``, shape (n_methods, n_freq, n_comp)."""
+        return self.magnitude_ratio[BAND_QUANTILES.index(0.5)]
+
+
+def draw_trials(problem: NoiseProblem, noise: Perturbation, seed: int,
+                key: tuple[int, int], trials: range) -> list[np.ndarray]:
+    """Noisy blocks of a batch of trials, each shape (n_trials, n_freq, n_out_s, n_in_s)."""
+    draws = [noise.draw(problem.blocks, problem.frequency, trial_generator(seed, *key, t))
+             for t in trials]
+    return [np.stack(parts) for parts in zip(*draws)]
+
+
+def couple_all(problem: NoiseProblem, blocks: Sequence[np.ndarray], methods: Sequence[str],
+               memory_budget_mb: float) -> np.ndarray:
+    """Every method on the same blocks: components, shape (n_methods, ..., n_freq, n_comp).
+
+    Three independent implementations: the dual kernel (``lm-fbs``), eq. 10
+    blockwise (both Jetmundsen variants, from one solve) and the primal assembly.
+    """
+    args = (problem.assembly, blocks, problem.outputs, problem.inputs)
+    variants = [m for m in methods if m in JETMUNDSEN_ROWS]
+    coupled = dict(zip(variants, jetmundsen_values(
+        *args, row_blocks=[JETMUNDSEN_ROWS[m] for m in variants],
+        memory_budget_mb=memory_budget_mb))) if variants else {}
+    rows, cols = problem.component_index()
+    return np.stack([(coupled[m] if m in coupled else COUPLERS[m](*args, memory_budget_mb))
+                     [..., rows, cols] for m in methods])
+
+
+@dataclass(frozen=True)
+class Chunking:
+    """Trials per batch and lines per chunk that keep the arrays within a budget.
+
+    Three quarters of the budget hold the per-trial errors of a chunk of lines
+    (float32, needed whole for the quantiles), one quarter a batch of trials.
+    """
+
+    batch_trials: int
+    chunk_lines: int
+
+    @classmethod
+    def within(cls, problem: NoiseProblem, n_methods: int, n_trials: int,
+               memory_budget_mb: float, batch_trials: int = 0) -> Chunking:
+        """Chunk sizes for ``n_trials`` trials of ``n_methods`` methods."""
+        n_lines, n_comp = problem.frequency.size, len(problem.components)
+        per_line = STORE_DTYPE.itemsize * 2 * n_methods * n_comp * n_trials
+        chunk = int(max(1, min(n_lines, 0.75 * memory_budget_mb * 1e6 // per_line)))
+        values = sum(block[0].size for block in problem.blocks)
+        per_trial = 16 * (2 * n_lines * values + 6 * chunk * n_methods *
+                          len(problem.outputs) * len(problem.inputs))
+        batch = batch_trials or int(max(1, min(n_trials,
+                                               0.25 * memory_budget_mb * 1e6 // per_trial)))
+        return cls(batch, chunk)
+
+
+def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
+                key: tuple[int, int], n_trials: int, methods: Sequence[str],
+                memory_budget_mb: float, batch_trials: int = 0, progress: bool = False,
+                description: str = "") -> tuple[np.ndarray, ...]:
+    """Couple ``n_trials`` noisy draws by every method and reduce them to statistics.
+
+    Parameters
+    ----------
+    problem : NoiseProblem
+    noise : Perturbation
+    seed : int
+        Root of the seed sequence.
+    key : (case index, level index)
+        Spawn key prefix of the trials.
+    n_trials : int
+    methods : sequence of str
+        Names from :data:`NOISE_METHODS`; differences are taken to ``methods[0]``.
+    memory_budget_mb : float
+    batch_trials : int
+        Trials per batch; 0 derives it from the budget.
+    progress : bool
+        Show a tqdm bar (only on a terminal).
+    description : str
+        Label of the progress bar.
+
+    Returns
+    -------
+    median, p95, rms : ndarray, shape (n_methods, n_freq, n_comp)
+        Of the pointwise relative error.
+    ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_freq, n_comp)
+        Quantiles of ``|H| / |H_exact|``.
+    max_difference : ndarray, shape (n_methods,)
+        Largest ``|H_m - H_first| / |H_exact|`` over trials, lines and components.
+    """
+    plan = Chunking.within(problem, len(methods), n_trials, memory_budget_mb, batch_trials)
+    exact = problem.exact_components()
+    shape = (len(methods), problem.frequency.size, len(problem.components))
+    median, p95, rms = np.empty(shape), np.empty(shape), np.empty(shape)
+    ratio = np.empty((len(BAND_QUANTILES),) + shape)
+    difference = np.zeros(len(methods))
+    chunks = range(0, problem.frequency.size, plan.chunk_lines)
+    bar = tqdm(total=n_trials * len(chunks), desc=description, unit="trial", leave=False,
+               disable=not (progress and sys.stderr.isatty()))
+    with bar:
+        for start in chunks:
+            lines = slice(start, min(start + plan.chunk_lines, problem.frequency.size))
+            error = np.empty(shape[:1] + (lines.stop - start, shape[2], n_trials), STORE_DTYPE)
+            magnitude = np.empty_like(error)
+            scale = 1.0 / np.abs(exact[lines])
+            for first in range(0, n_trials, plan.batch_trials):
+                trials = range(first, min(first + plan.batch_trials, n_trials))
+                blocks = [b[:, lines] for b in draw_trials(problem, noise, seed, key, trials)]
+                coupled = couple_all(problem, blocks, methods, memory_budget_mb)
+                deviation = np.abs(coupled - exact[lines]) * scale   # (method, trial, line, comp)
+                difference = np.maximum(difference, np.max(
+                    np.abs(coupled - coupled[:1]) * scale, axis=(1, 2, 3)))
+                error[..., first:trials.stop] = np.moveaxis(deviation, 1, -1)
+                magnitude[..., first:trials.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
+                bar.update(len(trials))
+            median[:, lines], p95[:, lines] = np.quantile(error, [0.5, 0.95], axis=-1)
+            rms[:, lines] = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
+            ratio[:, :, lines] = np.quantile(magnitude, BAND_QUANTILES, axis=-1)
+    return median, p95, rms, ratio, difference
+
+
+# ------------------------------------------------------- linear propagation
+def _dense(selection: SignedSelection, block: int, size: int) -> np.ndarray:
+    """The part of a signed selection on one substructure, shape (selection.size, size)."""
+    matrix = np.zeros((selection.size, size))
+    for term in range(selection.block.shape[0]):
+        where = np.flatnonzero(selection.block[term] == block)
+        matrix[where, selection.local[term, where]] += selection.sign[term, where]
+    return matrix
+
+
+def linear_variance(assembly: Assembly, blocks: Sequence[np.ndarray],
+                    variance: Sequence[np.ndarray], outputs: Sequence[str],
+                    inputs: Sequence[str], *, reciprocal: bool = False) -> np.ndarray:
+    """First-order variance of the LM-FBS coupled receptance, ``dY_c = P dY Q``.
+
+    Parameters
+    ----------
+    assembly : Assembly
+    blocks : sequence of ndarray, each shape (n_freq, n_out_s, n_in_s)
+        Clean receptances, m/N.
+    variance : sequence of ndarray, each shape (n_freq, n_out_s, n_in_s)
+        ``E|dY_ij|^2`` of independent, zero-mean, circular errors, (m/N)^2.
+    outputs, inputs : sequence of str
+    reciprocal : bool
+        The errors of entry (j, i), j > i, are those of (i, j) (see
+        :func:`pipeline.noise.make_reciprocal`); ``variance`` is read on i <= j.
+
+    Returns
+    -------
+    ndarray, shape (n_freq, n_outputs, n_inputs)
+        ``E|dY_c|^2`` in (m/N)^2.
+    """
+    rows, cols = assembly.dofs(outputs, "output"), assembly.dofs(inputs, "input")
+    con_rows, con_cols = assembly.constraints("output"), assembly.constraints("input")
+    interface = gather(blocks, con_rows, con_cols)
+    bushing = assembly.bushing_receptance()
+    if bushing is not None:
+        interface[..., np.arange(con_rows.size), np.arange(con_rows.size)] += bushing
+    left = np.swapaxes(np.linalg.solve(np.swapaxes(interface, -1, -2),
+                                       np.swapaxes(gather(blocks, rows, con_cols), -1, -2)),
+                       -1, -2)                                     # Y B^T G^-1
+    right = np.linalg.solve(interface, gather(blocks, con_rows, cols))  # G^-1 B Y
+    total = np.zeros((blocks[0].shape[0], len(outputs), len(inputs)))
+    for s, (block, var) in enumerate(zip(blocks, variance)):
+        n_out, n_in = block.shape[1:]
+        p = _dense(rows, s, n_out) - left @ _dense(con_rows, s, n_out)
+        q = _dense(cols, s, n_in).T - _dense(con_cols, s, n_in).T @ right
+        weight = p[:, :, None, :, None] * np.swapaxes(q, -1, -2)[:, None, :, None, :]
+        if reciprocal:  # one draw e_kl feeds (k, l) and (l, k): add, keep k <= l
+            weight = weight + np.swapaxes(weight, -1, -2)
+            weight[..., np.arange(n_out), np.arange(n_out)] *= 0.5
+            var = np.triu(var)
+        total += np.einsum("foikl,fkl->foi", np.abs(weight) ** 2, var)
+    return total
+
+
+def linear_rel_std(problem: NoiseProblem, noise: Perturbation) -> np.ndarray | None:
+    """First-order std of ``|H - H_exact| / |H_exact|``, shape (n_freq, n_comp), or None."""
+    variance = noise.variance(problem.blocks)
+    if variance is None:
+        return None
+    total = linear_variance(problem.assembly, problem.blocks, variance, problem.outputs,
+                            problem.inputs, reciprocal=noise.reciprocal)
+    rows, cols = problem.component_index()
+    return np.sqrt(total[:, rows, cols]) / np.abs(problem.exact_components())
+
+
+# ----------------------------------------------------------------- the study
+@dataclass
+class NoiseStudyResult:
+    """All levels of all cases of a noise study, plus what explains them."""
+
+    problem: NoiseProblem
+    section: NoiseSection
+    levels: list[LevelStatistics]
+    subsystem_resonances_hz: dict[str, list[float]]
+    assembly_resonances_hz: list[float]
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        """Methods in the order of the statistics arrays."""
+        return self.levels[0].methods if self.levels else ()
+
+
+def _ordered_methods(methods: Sequence[str]) -> tuple[str, ...]:
+    """lm-fbs first (differences and linear propagation refer to it)."""
+    return ("lm-fbs",) + tuple(m for m in methods if m != "lm-fbs")
+
+
+def subsystem_resonances(frfs: Sequence[FRF]) -> dict[str, list[float]]:
+    """Peaks (Hz) of the drive-point receptances of each substructure."""
+    found = {}
+    for frf in frfs:
+        shared = [label for label in frf.outputs if label in frf.inputs]
+        hz = np.concatenate([peaks(frf.frequency, frf.component(label, label))[0]
+                             for label in shared] or [np.empty(0)])
+        found[frf.name] = sorted({round(float(f), 3) for f in hz})
+    return found
+
+
+def run_noise_study(problem: NoiseProblem, section: NoiseSection,
+                    natural_frequencies_hz: Sequence[float], *,
+                    progress: bool = True) -> NoiseStudyResult:
+    """Run every case and level of ``section`` on ``problem``.
+
+    Parameters
+    ----------
+    problem : NoiseProblem
+    section : NoiseSection
+        The validated ``[noise]`` config.
+    natural_frequencies_hz : sequence of float
+        Undamped natural frequencies of the assembly (for the amplification table).
+    progress : bool
+        Show tqdm bars on a terminal.
+    """
+    methods = _ordered_methods(section.methods)
+    frfs = problem.assembly.frfs
+    interfaces = problem.assembly.pairs
+    levels = []
+    for c, case in enumerate(section.cases):
+        n_trials = case.trials or section.trials
+        for index, level in enumerate(case.levels):
+            noise = perturbation(case, level, frfs, interfaces)
+            logger.info("noise case %r, level %g: %d trials x %d methods", case.label, level,
+                        n_trials, len(methods))
+            median, p95, rms, ratio, difference = monte_carlo(
+                problem, noise, seed=section.seed, key=(c, index), n_trials=n_trials,
+                methods=methods, memory_budget_mb=section.memory_budget_mb,
+                batch_trials=section.batch_trials, progress=progress,
+                description=f"{case.label} {level:g}")
+            levels.append(LevelStatistics(
+                case.label, float(level), n_trials, methods, median, p95, rms, ratio,
+                linear_rel_std(problem, noise),
+                {m: float(d) for m, d in zip(methods, difference) if m != "lm-fbs"}))
+    return NoiseStudyResult(problem, section, levels, subsystem_resonances(frfs),
+                            [float(f) for f in natural_frequencies_hz])
+
+
+def noise_table(result: NoiseStudyResult) -> pd.DataFrame:
+    """The ``noise.parquet`` table, columns :data:`NOISE_COLUMNS`.
+
+    One row per (method, noise model, level, component, line);
+    ``linear_rel_error_std`` is the first-order std of the relative error for
+    ``lm-fbs`` with independent-entry noise models, NaN elsewhere.
+    """
+    problem = result.problem
+    n_lines, n_comp = problem.frequency.size, len(problem.components)
+    outputs = np.array([o for o, _ in problem.components], dtype=object)
+    inputs = np.array([i for _, i in problem.components], dtype=object)
+    tables = []
+    for stats in result.levels:
+        for m, method in enumerate(stats.methods):
+            linear = (stats.linear_rel_error_std if method == "lm-fbs"
+                      and stats.linear_rel_error_std is not None
+                      else np.full((n_lines, n_comp), np.nan))
+            tables.append(pd.DataFrame({
+                "method": method,
+                "noise_model": stats.case,
+                "level": stats.level,
+                "output": np.tile(outputs, n_lines),
+                "input": np.tile(inputs, n_lines),
+                "frequency_hz": np.repeat(problem.frequency, n_comp),
+                "n_trials": np.int64(stats.n_trials),
+                "rel_error_median": stats.rel_error_median[m].ravel(),
+                "rel_error_p95": stats.rel_error_p95[m].ravel(),
+                "rel_error_rms": stats.rel_error_rms[m].ravel(),
+                "magnitude_ratio_median": stats.ratio_median()[m].ravel(),
+                "linear_rel_error_std": linear.ravel(),
+            }))
+    return pd.concat(tables, ignore_index=True)[list(NOISE_COLUMNS)]
