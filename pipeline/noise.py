@@ -51,8 +51,8 @@ OVERSAMPLING = 2.56
 
 def complex_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     """Circular complex standard normal numbers, ``E|z|^2 = 1``, of the given shape."""
-    pair = rng.standard_normal((2,) + tuple(shape))
-    return (pair[0] + 1j * pair[1]) * np.sqrt(0.5)
+    pairs = rng.standard_normal(tuple(shape) + (2,))  # (real, imaginary) adjacent
+    return pairs.view(np.complex128)[..., 0] * np.sqrt(0.5)
 
 
 class NoiseModel(ABC):
@@ -140,13 +140,16 @@ class TestRig(NoiseModel):
     white random force whose spectrum covers the study's lines; the responses
     are computed by exact circular convolution (no leakage in the simulation
     itself) and receive white Gaussian sensor noise.  The estimate is
-    ``H1 = P_xy / P_xx`` on the Welch grid, interpolated (real and imaginary
-    parts, linearly) onto the study's lines.
+    ``H1 = P_xy / P_xx`` with Welch's averaged periodograms (equal to
+    :func:`scipy.signal.csd` / :func:`scipy.signal.welch` without detrending, each
+    segment transformed once), interpolated (real and imaginary parts, linearly)
+    onto the study's lines.
 
     Parameters
     ----------
     level : float
-        Sensor noise RMS / response RMS of every response channel.
+        Sensor noise RMS / response RMS of every response sensor (its largest
+        response RMS over the references' runs); SNR = -20 log10(level) dB.
     averages : int
         Welch segments.
     overlap : float
@@ -166,7 +169,7 @@ class TestRig(NoiseModel):
     quantity: Literal["accelerance", "receptance"] = "accelerance"
 
     def grid(self, frequency: np.ndarray) -> tuple[float, int, int, int]:
-        """``(sample rate Hz, segment length, overlap samples, record length)``.
+        """``(sample rate Hz, segment length, overlap samples, record length in samples)``.
 
         The segment length makes the Welch line spacing equal to the study's.
 
@@ -184,7 +187,8 @@ class TestRig(NoiseModel):
         segment += segment % 2
         sample_rate = segment * step[0]
         shared = int(round(self.overlap * segment))
-        return sample_rate, segment, shared, segment + (self.averages - 1) * (segment - shared)
+        hop = segment - shared
+        return sample_rate, segment, shared, segment + (self.averages - 1) * hop
 
     def _sensor_factor(self, frequency: np.ndarray) -> np.ndarray:
         """Receptance -> sensor quantity factor, shape (n_freq, 1, 1)."""
@@ -196,7 +200,8 @@ class TestRig(NoiseModel):
         """Expected ``S_nn / (|H|^2 S_xx)`` per line and entry of the simulation.
 
         With a band-limited white force over ``B = f_max - f_min`` and sensor noise
-        white up to Nyquist, ``S_nn / S_xx = 2 level^2 B mean_B(|H|^2) / f_s``, so the
+        white up to Nyquist, ``S_nn / S_xx = 2 level^2 B max_j mean_B(|H_ij|^2) / f_s``
+        (the noise floor of response sensor ``i`` is set by its largest response), so the
         ordinary coherence is ``1 / (1 + ratio)`` and, for ``n`` non-overlapping
         averages, the H1 error has ``E|H1 - H|^2 / |H|^2 = ratio / (n - 1)``.
 
@@ -207,7 +212,8 @@ class TestRig(NoiseModel):
         sample_rate = self.grid(frequency)[0]
         power = np.abs(self._sensor_factor(frequency) * values) ** 2
         band = frequency[-1] - frequency[0]
-        return 2.0 * self.level**2 * band * power.mean(axis=0) / (sample_rate * power)
+        sensor = power.mean(axis=0).max(axis=-1, keepdims=True)  # per response sensor
+        return 2.0 * self.level**2 * band * sensor / (sample_rate * power)
 
     def measure(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -240,15 +246,21 @@ class TestRig(NoiseModel):
             * force[:, None, band]
         x = scipy.fft.irfft(force, n_samples, axis=-1)
         y = scipy.fft.irfft(spectrum, n_samples, axis=-1)
-        rms = np.sqrt(np.mean(y**2, axis=-1, keepdims=True))
+        # each response sensor has one noise floor, set by its largest response RMS
+        rms = np.sqrt(np.mean(y**2, axis=-1, keepdims=True)).max(axis=0, keepdims=True)
         y += self.level * rms * rng.standard_normal(y.shape)
-        options = {"fs": sample_rate, "window": self.window, "nperseg": segment,
-                   "noverlap": shared, "detrend": False, "axis": -1}
-        lines, pxx = scipy.signal.welch(x, **options)
-        pyy = scipy.signal.welch(y, **options)[1]
-        pxy = scipy.signal.csd(x[:, None, :], y, **options)[1]
-        estimate = (pxy / pxx[:, None, :]).transpose(2, 1, 0)
-        coherence = (np.abs(pxy) ** 2 / (pxx[:, None, :] * pyy)).transpose(2, 1, 0)
+        window = scipy.signal.get_window(self.window, segment)
+        x_segments = _segment_spectra(x, window, segment - shared, self.averages)[:, None]
+        y_segments = _segment_spectra(y, window, segment - shared, self.averages)
+        pxx = np.mean(np.abs(x_segments) ** 2, axis=-2)      # (n_in, 1, n_lines_w)
+        pyy = np.mean(np.abs(y_segments) ** 2, axis=-2)      # (n_in, n_out, n_lines_w)
+        pxy = np.mean(np.conj(x_segments) * y_segments, axis=-2)
+        lines = np.fft.rfftfreq(segment, 1.0 / sample_rate)
+        in_band = (lines >= frequency[0] - lines[1]) & (lines <= frequency[-1] + lines[1])
+        lines = lines[in_band]
+        estimate = (pxy[..., in_band] / pxx[..., in_band]).transpose(2, 1, 0)
+        coherence = (np.abs(pxy[..., in_band]) ** 2
+                     / (pxx[..., in_band] * pyy[..., in_band])).transpose(2, 1, 0)
         estimate = _interpolate(frequency, lines, estimate)
         coherence = np.clip(_interpolate(frequency, lines, coherence), 0.0, 1.0)
         return estimate / factor, coherence
@@ -256,6 +268,25 @@ class TestRig(NoiseModel):
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:
         return self.measure(values, frequency, rng)[0]
+
+
+def _segment_spectra(signal: np.ndarray, window: np.ndarray, hop: int, count: int
+                     ) -> np.ndarray:
+    """Spectra of ``count`` windowed segments ``hop`` samples apart (Welch's, no detrend).
+
+    Parameters
+    ----------
+    signal : ndarray, shape (..., n_samples)
+    window : ndarray, shape (segment,)
+
+    Returns
+    -------
+    ndarray, shape (..., count, segment // 2 + 1), complex
+        Unscaled: H1 and coherence are ratios, so the scale of
+        :func:`scipy.signal.csd` cancels.
+    """
+    segments = np.lib.stride_tricks.sliding_window_view(signal, window.size, axis=-1)
+    return scipy.fft.rfft(segments[..., :count * hop:hop, :] * window, axis=-1)
 
 
 def _interpolate(new: np.ndarray, old: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -26,11 +26,15 @@ from pipeline import reference
 from pipeline.compare import peaks, relative_error
 from pipeline.config import StudyConfig, describe
 from pipeline.coupling import Bushing, couple, decouple, point_masses
+from pipeline.coupling.assembly import Assembly
 from pipeline.errors import ConfigError
 from pipeline.frf import FRF
 from pipeline.io.atomic import atomic_write, atomic_write_bytes
 from pipeline.models.half_car import MODULES, HalfCarParameters
 from pipeline.models.lumped import LumpedModel
+from pipeline.noise_findings import summary_block
+from pipeline.noise_study import (NoiseStudyResult, check_noise, noise_problem, noise_table,
+                                  run_noise_study)
 
 #: DoFs of each analytic module that carry the dummy mass m_d.
 DUMMY_MASS_DOFS = {
@@ -39,6 +43,8 @@ DUMMY_MASS_DOFS = {
     "half-car-rear-suspension": ("u2b",),
 }
 OUTPUT_FILES = ("report.html", "frf.parquet", "summary.json")
+#: Written beside OUTPUT_FILES when the study has a [noise] section.
+NOISE_FILE = "noise.parquet"
 
 
 @dataclass(frozen=True)
@@ -65,6 +71,7 @@ class StudyResult:
     modes: reference.Modes
     dummy_mass_error: dict[str, float] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    noise: NoiseStudyResult | None = None
 
     @property
     def methods(self) -> dict[str, FRF]:
@@ -167,6 +174,8 @@ def prepare(config: StudyConfig) -> Plan:
     if config.reference.modal_modes < 0 or config.reference.modal_modes > len(truth.dofs):
         problems.append(f"reference.modal_modes: must be 0 (all) .. {len(truth.dofs)}, "
                         f"got {config.reference.modal_modes}")
+    problems += check_noise(config, [s.name for s in config.substructures], truth.dofs,
+                            parameters.m_d)
     if problems:
         raise ConfigError(f"{config.source}: invalid study:\n  " + "\n  ".join(problems))
     dummy = tuple(s.rename.get(dof, dof) for s in config.substructures
@@ -217,7 +226,13 @@ def run(plan: Plan) -> StudyResult:
     with _timed(timings, "compare"):
         errors = {name: relative_error(frf, exact)
                   for name, frf in {**coupled, **references}.items()}
-    return StudyResult(plan, coupled, references, errors, modes, dummy_error, timings)
+    noise = None
+    if config.noise is not None:
+        with _timed(timings, "noise"):
+            assembly = Assembly.of(frfs, config.coupling.interfaces, compliance or None)
+            problem = noise_problem(assembly, exact, config.noise, config.report.components)
+            noise = run_noise_study(problem, config.noise, modes.undamped_hz)
+    return StudyResult(plan, coupled, references, errors, modes, dummy_error, timings, noise)
 
 
 # ------------------------------------------------------------------- output
@@ -282,12 +297,15 @@ def summary(result: StudyResult) -> dict[str, Any]:
             "max_relative_error_after_removal": {
                 name: float(result.errors[name].max()) for name in result.dummy_mass_error},
         }
+    if result.noise is not None:
+        document["noise"] = summary_block(result.noise)
     return document
 
 
 def existing_outputs(out_dir: Path) -> list[Path]:
     """Output files of a previous run in ``out_dir``."""
-    return [Path(out_dir) / name for name in OUTPUT_FILES if (Path(out_dir) / name).exists()]
+    return [Path(out_dir) / name for name in (*OUTPUT_FILES, NOISE_FILE)
+            if (Path(out_dir) / name).exists()]
 
 
 def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False
@@ -306,22 +324,29 @@ def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False
     timings = result.timings
     with _timed(timings, "report"):
         report_html = build_report(result).render().encode("utf-8")
-    table = frf_table(result)
+    tables = {"frf.parquet": frf_table(result)}
+    if result.noise is not None:
+        tables[NOISE_FILE] = noise_table(result.noise)
     document = summary(result)
+    written = [*OUTPUT_FILES, *(name for name in tables if name not in OUTPUT_FILES)]
     with _timed(timings, "write"):
         out_dir.mkdir(parents=True, exist_ok=True)
         staged = out_dir / ".staging"
         staged.mkdir(exist_ok=True)
         try:
             atomic_write_bytes(staged / "report.html", report_html)
-            atomic_write(staged / "frf.parquet", lambda p: table.to_parquet(p, index=False))
+            for name, frame in tables.items():
+                atomic_write(staged / name,
+                             lambda path, frame=frame: frame.to_parquet(path, index=False))
             document["timings_s"] = {s: round(t, 4) for s, t in timings.items()}
             atomic_write_bytes(staged / "summary.json",
                                json.dumps(document, indent=2).encode("utf-8"))
-            for name in OUTPUT_FILES:
+            for name in written:
                 (staged / name).replace(out_dir / name)
+            if result.noise is None:  # a previous noise run's table would be stale
+                (out_dir / NOISE_FILE).unlink(missing_ok=True)
         finally:
             for leftover in staged.iterdir():
                 leftover.unlink()
             staged.rmdir()
-    return [out_dir / name for name in OUTPUT_FILES]
+    return [out_dir / name for name in written]

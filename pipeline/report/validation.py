@@ -9,6 +9,7 @@ import numpy as np
 from pipeline.config import describe
 from pipeline.report.builder import Report
 from pipeline.report.figures import error_versus_frequency, frf_overlay
+from pipeline.report.noise import add_noise_section
 from pipeline.study import StudyResult, component_peaks, versions
 
 
@@ -29,6 +30,8 @@ def build_report(result: StudyResult) -> Report:
     _modes(report, result)
     _frf_figures(report, result)
     _errors(report, result)
+    if result.noise is not None:
+        add_noise_section(report, result.noise)
     _provenance(report, result)
     return report
 

@@ -1,0 +1,92 @@
+"""The noise-study section of the validation report."""
+
+from __future__ import annotations
+
+from pipeline.noise_findings import (component_summary, amplification, component_name, findings,
+                                     linear_agreement)
+from pipeline.noise_study import NoiseStudyResult
+from pipeline.report import noise_figures
+from pipeline.report.builder import Report
+
+INTRO = (
+    "Noisy copies of the subsystem FRFs are coupled by every method on the same draws and "
+    "compared line by line with the exact assembly. Errors are pointwise relative errors "
+    "|H - H_exact| / |H_exact| (RMS, median and 95th percentile over the trials); the "
+    "magnitude ratio |H| / |H_exact| shows bias (1 = unbiased). Amplification is the RMS "
+    "relative error divided by the input noise level. 'linear' is the first-order "
+    "propagation dY_c = P dY Q through LM-FBS, without sampling.")
+
+
+def add_noise_section(report: Report, result: NoiseStudyResult) -> None:
+    """Findings, tables and figures of a finished noise study."""
+    report.section("Noise study")
+    report.add_text(INTRO)
+    report.add_text(" ".join(findings(result)))
+    _results_table(report, result)
+    _amplification_table(report, result)
+    problem = result.problem
+    titles = [component_name(*c) for c in problem.components]
+    exact = problem.exact_components()
+    for stats in result.levels:
+        label = f"{stats.case}, level {stats.level:g}, {stats.n_trials} trials"
+        report.add_figure(
+            noise_figures.percentile_bands(problem.frequency, exact, stats.magnitude_ratio,
+                                           stats.methods, titles, f"|H| bands: {label}"),
+            f"5-95 % band and median of |H| per method over the exact curve ({label}); "
+            "methods that coincide draw on top of each other")
+        report.add_figure(
+            noise_figures.error_versus_frequency(problem.frequency, stats.rel_error_rms,
+                                                 stats.methods, titles,
+                                                 f"RMS relative error: {label}",
+                                                 stats.linear_rel_error_std),
+            f"RMS of |H - H_exact| / |H_exact| per method and the linear-propagation std "
+            f"({label})")
+    for case in dict.fromkeys(stats.case for stats in result.levels):
+        first = next(stats for stats in result.levels if stats.case == case)
+        curves = dict(zip(titles, amplification(first).T))
+        report.add_figure(
+            noise_figures.amplification(problem.frequency, curves,
+                                        result.subsystem_resonances_hz,
+                                        result.assembly_resonances_hz,
+                                        f"amplification, lm-fbs: {case} at {first.level:g}"),
+            "RMS relative error / input level per component; dashed: drive-point resonances "
+            "of the subsystems, dotted: natural frequencies of the assembly")
+
+
+def _results_table(report: Report, result: NoiseStudyResult) -> None:
+    rows = []
+    for stats in result.levels:
+        for c, comp in enumerate(result.problem.components):
+            block = component_summary(result, stats, c)
+            agreement = linear_agreement(result, stats)
+            rows.append((stats.case, stats.level, component_name(*comp),
+                         block["peak_frequency_hz"], block["rel_error_rms_at_peak"],
+                         block["rel_error_p95_at_peak"], block["magnitude_ratio_median_at_peak"],
+                         "-" if block["linear_rel_error_std_at_peak"] is None
+                         else block["linear_rel_error_std_at_peak"],
+                         "-" if agreement is None else agreement["median_ratio"]))
+    report.add_table(
+        ["case", "level", "component", "peak error at [Hz]", "RMS error", "p95 error",
+         "median |H|/|H_exact|", "linear std", "linear/MC (median)"], rows,
+        caption="lm-fbs at the line of largest RMS error per component")
+    report.add_table(
+        ["case", "level", *[f"max |H - H_lm-fbs| / |H_exact|: {m}"
+                            for m in result.methods if m != "lm-fbs"]],
+        [(stats.case, stats.level, *stats.max_difference.values()) for stats in result.levels],
+        caption="largest difference to lm-fbs over all trials, lines and components, on "
+                "identical draws")
+
+
+def _amplification_table(report: Report, result: NoiseStudyResult) -> None:
+    rows = []
+    for stats in result.levels:
+        for c, comp in enumerate(result.problem.components):
+            for peak in component_summary(result, stats, c)["amplification_peaks"]:
+                rows.append((stats.case, stats.level, component_name(*comp),
+                             peak["frequency_hz"], peak["amplification"],
+                             f"{peak['nearest_subsystem_resonance_hz']} ({peak['subsystem']})",
+                             peak["nearest_assembly_natural_frequency_hz"]))
+    report.add_table(["case", "level", "component", "peak [Hz]", "amplification",
+                      "nearest subsystem resonance [Hz]", "nearest assembly natural "
+                      "frequency [Hz]"], rows,
+                     caption="largest local maxima of the lm-fbs error amplification")
