@@ -259,8 +259,9 @@ class TestRig(NoiseModel):
         in_band = (lines >= frequency[0] - lines[1]) & (lines <= frequency[-1] + lines[1])
         lines = lines[in_band]
         estimate = (pxy[..., in_band] / pxx[..., in_band]).transpose(2, 1, 0)
-        coherence = (np.abs(pxy[..., in_band]) ** 2
-                     / (pxx[..., in_band] * pyy[..., in_band])).transpose(2, 1, 0)
+        power = pxx[..., in_band] * pyy[..., in_band]
+        coherence = np.divide(np.abs(pxy[..., in_band]) ** 2, power, where=power > 0,
+                              out=np.zeros(power.shape)).transpose(2, 1, 0)
         estimate = _interpolate(frequency, lines, estimate)
         coherence = np.clip(_interpolate(frequency, lines, coherence), 0.0, 1.0)
         return estimate / factor, coherence

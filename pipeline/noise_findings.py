@@ -17,6 +17,9 @@ from pipeline.noise_study import LevelStatistics, NoiseStudyResult, N_AMPLIFICAT
 
 #: Methods that are the same coupling as lm-fbs on identical data.
 SAME_AS_LM_FBS = ("jetmundsen-measured", "primal")
+#: Largest method difference still called round-off (double precision times the
+#: condition numbers of noisy subsystem receptances).
+ROUND_OFF = 1e-6
 #: |median ratio - 1| above which a magnitude is called biased.
 BIAS_TOLERANCE = 0.1
 
@@ -119,12 +122,19 @@ def _identity(result: NoiseStudyResult) -> str | None:
     same = [m for m in SAME_AS_LM_FBS if m in result.methods]
     if not same:
         return None
-    worst = max(stats.max_difference[m] for stats in result.levels for m in same)
-    verdict = ("they are the same coupling written three ways" if worst < 1e-9 else
-               "more than round-off: check the implementations")
+    worst, stats = max(((max(stats.max_difference[m] for m in same), stats)
+                        for stats in result.levels), key=lambda item: item[0])
+    verdict = ("round-off (amplified where a noisy subsystem receptance is nearly singular "
+               "and primal coupling inverts it): they are the same coupling written three ways"
+               if worst < ROUND_OFF else "more than round-off: check the implementations")
     return (f"On identical noisy draws lm-fbs, {' and '.join(same)} agree to {worst:.1e} "
-            "(largest |H_method - H_lm-fbs| / |H_exact| over every trial, line and component "
-            f"of every case): {verdict}.")
+            "(largest |H_method - H_lm-fbs| / max_f |H_exact| over every trial, line and "
+            f"component; worst case {stats.case} at {stats.level:g}): {verdict}.")
+
+
+def _rms_factor(stats: LevelStatistics) -> float:
+    lm, jm = stats.methods.index("lm-fbs"), stats.methods.index("jetmundsen")
+    return float(np.median(stats.rel_error_rms[jm] / stats.rel_error_rms[lm]))
 
 
 def _jetmundsen(result: NoiseStudyResult) -> str | None:
@@ -136,50 +146,67 @@ def _jetmundsen(result: NoiseStudyResult) -> str | None:
     mirrored = [r for r in rows if reciprocal[r[1].case]]
     parts = []
     if plain:
-        worst, stats = max(plain, key=lambda r: r[0])
-        lm, jm = stats.methods.index("lm-fbs"), stats.methods.index("jetmundsen")
-        factor = np.median(stats.rel_error_rms[jm] / stats.rel_error_rms[lm])
-        parts.append(f"Jetmundsen's eq. 10 as printed (row block = transpose of the measured "
-                     f"column block, i.e. reciprocity assumed) differs from lm-fbs by up to "
-                     f"{_percent(worst)} of |H_exact| on non-reciprocal noise ({stats.case} at "
-                     f"{stats.level:g}); there its RMS error is {factor:.3g} times that of lm-fbs "
-                     "(median over lines and components)")
+        each = ", ".join(f"{_percent(worst)} ({stats.case} at {stats.level:g}, RMS error "
+                         f"{_rms_factor(stats):.3g} x that of lm-fbs, median over lines and "
+                         "components)" for worst, stats in plain)
+        parts.append("Jetmundsen's eq. 10 as printed (row block = transpose of the measured "
+                     "column block, i.e. reciprocity assumed) differs from lm-fbs on "
+                     f"non-reciprocal noise by up to {each} of max_f |H_exact|")
     if mirrored:
         worst, stats = max(mirrored, key=lambda r: r[0])
+        verdict = "round-off" if worst < ROUND_OFF else "more than round-off"
         parts.append(f"with reciprocal noise ({stats.case}) the difference is {worst:.1e}, "
-                     "round-off")
+                     f"{verdict}")
     else:
         parts.append("no reciprocal case was run to confirm that the difference comes from "
                      "the reciprocity assumption alone")
     return "; ".join(parts) + "."
 
 
-def _peaks(result: NoiseStudyResult, stats: LevelStatistics) -> str:
+def resonance_clusters(result: NoiseStudyResult, tolerance_hz: float = 0.05
+                       ) -> list[tuple[float, str]]:
+    """Subsystem drive-point resonances, those closer than ``tolerance_hz`` merged."""
+    merged: list[tuple[float, str]] = []
+    for f, name in sorted((f, name) for name, hz in result.subsystem_resonances_hz.items()
+                          for f in hz):
+        if not merged or f - merged[-1][0] > tolerance_hz or name != merged[-1][1]:
+            merged.append((f, name))
+    return merged
+
+
+def _at_line(result: NoiseStudyResult, stats: LevelStatistics, line: int, c: int) -> str:
     lm = stats.methods.index("lm-fbs")
-    top = np.argsort(-stats.rel_error_rms[lm].max(axis=0))[:2]
-    sentences = []
-    for c in top:
-        block = component_summary(result, stats, int(c))
-        name = component_name(*result.problem.components[c])
-        f = block["peak_frequency_hz"]
-        near = [p for p in block["amplification_peaks"]
-                if abs(p["frequency_hz"] - f) <= 2 * np.diff(result.problem.frequency[:2])[0]]
-        text = (f"{name} {_percent(block['rel_error_rms_at_peak'])} RMS error at {f:.3f} Hz "
-                f"(amplification {block['rel_error_rms_at_peak'] / stats.level:.3g})")
-        if near and near[0]["subsystem"] is not None:
-            p = near[0]
-            text += (f", {abs(p['nearest_subsystem_resonance_hz'] - f):.2f} Hz from the "
-                     f"{p['nearest_subsystem_resonance_hz']:.2f} Hz resonance of subsystem "
-                     f"'{p['subsystem']}'")
-            if p["nearest_assembly_natural_frequency_hz"] is not None:
-                text += (f" (nearest natural frequency of the assembly: "
-                         f"{p['nearest_assembly_natural_frequency_hz']:.2f} Hz)")
-        ratio = block["magnitude_ratio_median_at_peak"]
-        bias = ("biased: median |H| / |H_exact| there is " if abs(ratio - 1) > BIAS_TOLERANCE
-                else "median |H| / |H_exact| there is ")
-        sentences.append(f"{text}; {bias}{ratio:.3g}")
-    return (f"{stats.case} at level {stats.level:g} ({stats.n_trials} trials), largest lm-fbs "
-            "errors: " + "; ".join(sentences) + ".")
+    rms = stats.rel_error_rms[lm, line, c]
+    ratio = stats.ratio_median()[lm, line, c]
+    bias = "biased, " if abs(ratio - 1) > BIAS_TOLERANCE else ""
+    return (f"{component_name(*result.problem.components[c])} {_percent(rms)} RMS error at "
+            f"{result.problem.frequency[line]:.3f} Hz (amplification {rms / stats.level:.3g}; "
+            f"{bias}median |H| / |H_exact| {ratio:.3g})")
+
+
+def _peaks(result: NoiseStudyResult, stats: LevelStatistics,
+           window_hz: float = 0.2) -> str:
+    """Where this level's lm-fbs error is largest: overall and near each subsystem resonance
+    (within ``window_hz``, or half the distance to the next resonance if closer)."""
+    frequency = result.problem.frequency
+    rms = stats.rel_error_rms[stats.methods.index("lm-fbs")]
+    line, c = np.unravel_index(np.argmax(rms), rms.shape)
+    text = (f"{stats.case} at level {stats.level:g} ({stats.n_trials} trials): median RMS "
+            f"error over all lines and components {_percent(float(np.median(rms)))}; largest "
+            f"{_at_line(result, stats, int(line), int(c))}")
+    near = []
+    resonances = resonance_clusters(result)
+    for i, (f, name) in enumerate(resonances):
+        gaps = [abs(f - g) / 2 for j, (g, _) in enumerate(resonances) if j != i]
+        lines = np.flatnonzero(np.abs(frequency - f) <= min([window_hz, *gaps]))
+        if lines.size == 0:
+            continue
+        local, c = np.unravel_index(np.argmax(rms[lines]), (lines.size, rms.shape[1]))
+        assembly = _nearest(f, result.assembly_resonances_hz)
+        where = "" if assembly is None else f", nearest assembly natural frequency {assembly:.2f} Hz"
+        near.append(f"near the {f:.2f} Hz resonance of '{name}'{where}: "
+                    f"{_at_line(result, stats, int(lines[local]), int(c))}")
+    return text + ("; " + "; ".join(near) if near else "") + "."
 
 
 def _linear(result: NoiseStudyResult) -> list[str]:

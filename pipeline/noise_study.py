@@ -172,7 +172,8 @@ class LevelStatistics:
     linear_rel_error_std : ndarray, shape (n_freq, n_comp), or None
         First-order std of ``|H - H_exact| / |H_exact|`` for lm-fbs.
     max_difference : dict of str to float
-        Largest ``|H_method - H_lm-fbs| / |H_exact|`` over trials, lines, components.
+        Largest ``|H_method - H_lm-fbs| / max_f |H_exact|`` over trials, lines and
+        components.
     """
 
     case: str
@@ -274,7 +275,9 @@ def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
     ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_freq, n_comp)
         Quantiles of ``|H| / |H_exact|``.
     max_difference : ndarray, shape (n_methods,)
-        Largest ``|H_m - H_first| / |H_exact|`` over trials, lines and components.
+        Largest ``|H_m - H_first| / max_f |H_exact|`` over trials, lines and
+        components (each component scaled by its largest exact magnitude, like
+        ``max_relative_error`` in ``summary.json``).
     """
     plan = Chunking.within(problem, len(methods), n_trials, memory_budget_mb, batch_trials)
     exact = problem.exact_components()
@@ -291,6 +294,7 @@ def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
             error = np.empty(shape[:1] + (lines.stop - start, shape[2], n_trials), STORE_DTYPE)
             magnitude = np.empty_like(error)
             scale = 1.0 / np.abs(exact[lines])
+            component_scale = 1.0 / np.abs(exact).max(axis=0)
             for first in range(0, n_trials, plan.batch_trials):
                 trials = range(first, min(first + plan.batch_trials, n_trials))
                 blocks = [b[:, lines] for b in draw_trials(problem, noise, seed, key, trials)]
@@ -300,7 +304,7 @@ def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
                     np.abs(coupled - exact[lines]) * scale, 1, -1)
                 magnitude[..., first:trials.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
                 difference[1:] = np.maximum(difference[1:], np.max(
-                    np.abs(coupled[1:] - coupled[:1]) * scale, axis=(1, 2, 3)))
+                    np.abs(coupled[1:] - coupled[:1]) * component_scale, axis=(1, 2, 3)))
                 bar.update(len(trials))
             median[:, lines], p95[:, lines] = np.quantile(error, [0.5, 0.95], axis=-1)
             rms[:, lines] = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))

@@ -1,0 +1,115 @@
+"""Primal and eq. 10 coupling equal LM-FBS on identical data, noisy or not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from noise_helpers import DOFS, INTERFACES, half_car_problem, paper_parameters
+from pipeline.coupling import Bushing, couple
+from pipeline.coupling.assembly import Assembly
+from pipeline.coupling.jetmundsen import jetmundsen_values
+from pipeline.coupling.methods import coupled_values
+from pipeline.coupling.primal import couple_primal, primal_values
+from pipeline.errors import DimensionError
+from pipeline.models.half_car import body, front_suspension, rear_suspension
+from pipeline.noise import Perturbation, Proportional, placement_masks
+from pipeline.noise_study import couple_all, draw_trials
+
+FREQUENCY = np.linspace(0.05, 30.0, 400)
+
+
+def _scaled(a: np.ndarray, b: np.ndarray, exact: np.ndarray) -> float:
+    """Largest |a - b| relative to each component's largest exact magnitude."""
+    return float(np.max(np.abs(a - b) / np.abs(exact).max(axis=-3, keepdims=True)))
+
+
+def test_primal_equals_lm_fbs_noise_free_two_and_three_substructures():
+    p = paper_parameters()
+    three = [body(p).frf(FREQUENCY), front_suspension(p).frf(FREQUENCY),
+             rear_suspension(p).frf(FREQUENCY)]
+    lm = couple(three, INTERFACES).select(DOFS, DOFS)
+    primal = couple_primal(three, INTERFACES).select(DOFS, DOFS)
+    exact = half_car_problem(FREQUENCY).exact
+    assert _scaled(primal.values, lm.values, exact.values) < 1e-12
+    assert _scaled(primal.values, exact.values, exact.values) < 1e-12
+
+
+def test_primal_equals_lm_fbs_with_a_bushing():
+    problem = half_car_problem(FREQUENCY)
+    frfs = problem.assembly.frfs
+    bushing = {("u1", "u1b"): Bushing(5e4, 200.0)}
+    lm = couple(frfs, INTERFACES, interface_compliance=bushing)
+    primal = couple_primal(frfs, INTERFACES, interface_compliance=bushing)
+    assert lm.outputs == primal.outputs
+    assert _scaled(primal.values, lm.values, lm.values) < 1e-12
+
+
+def test_primal_needs_square_substructures():
+    problem = half_car_problem(FREQUENCY)
+    body_frf, susp = problem.assembly.frfs
+    with pytest.raises(DimensionError, match="square FRF.*lm-fbs"):
+        couple_primal([body_frf, susp.select(inputs=["u1b", "u2b", "u3"])], INTERFACES)
+
+
+def _noisy(problem, trials: int, reciprocal: bool = False):
+    masks = placement_masks(problem.assembly.frfs, INTERFACES, "all")
+    noise = Perturbation((Proportional(0.01),), masks, reciprocal)
+    return draw_trials(problem, noise, 7, (0, 0), range(trials))
+
+
+def test_lm_fbs_jetmundsen_measured_and_primal_agree_in_every_trial():
+    problem = half_car_problem(FREQUENCY)
+    methods = ("lm-fbs", "jetmundsen-measured", "primal", "jetmundsen")
+    coupled = couple_all(problem, _noisy(problem, 40), methods, 256.0)
+    exact = problem.exact_components()
+    scale = np.abs(exact).max(axis=0)
+    difference = np.abs(coupled - coupled[:1]) / scale          # (method, trial, line, comp)
+    per_trial = difference.max(axis=(2, 3))
+    assert np.all(per_trial[1] < 1e-9) and np.all(per_trial[2] < 1e-9)
+    # eq. 10 as printed assumes reciprocity: measurably different on non-reciprocal noise
+    assert np.all(per_trial[3] > 1e-3)
+
+
+def test_jetmundsen_equals_the_others_on_reciprocal_noise():
+    problem = half_car_problem(FREQUENCY)
+    blocks = _noisy(problem, 20, reciprocal=True)
+    assert all(np.array_equal(b, np.swapaxes(b, -1, -2)) for b in blocks)
+    coupled = couple_all(problem, blocks, ("lm-fbs", "jetmundsen", "primal"), 256.0)
+    scale = np.abs(problem.exact_components()).max(axis=0)
+    assert np.max(np.abs(coupled - coupled[:1]) / scale) < 1e-9
+
+
+def test_eq10_module_matches_the_dual_kernel_and_couple():
+    problem = half_car_problem(FREQUENCY)
+    blocks = _noisy(problem, 5)
+    assembly = problem.assembly
+    outputs, inputs = ("u3", "u1b", "u2", "u4"), ("u4", "u1", "u2b")
+    transposed, measured = jetmundsen_values(assembly, blocks, outputs, inputs)
+    dual = coupled_values(assembly, blocks, outputs, inputs)[0]
+    dual_t = coupled_values(assembly, blocks, outputs, inputs, transpose_rows=True)[0]
+    scale = np.abs(dual).max(axis=-3, keepdims=True)
+    assert np.max(np.abs(measured - dual) / scale) < 1e-12
+    assert np.max(np.abs(transposed - dual_t) / scale) < 1e-12
+    labelled = couple(assembly.frfs, INTERFACES, method="jetmundsen").select(DOFS, DOFS)
+    clean = jetmundsen_values(assembly, [f.values for f in assembly.frfs], DOFS, DOFS,
+                              row_blocks=("transposed",))[0]
+    assert _scaled(clean, labelled.values, labelled.values) < 1e-12
+
+
+def test_eq10_rejects_three_substructures():
+    p = paper_parameters()
+    three = [body(p).frf(FREQUENCY), front_suspension(p).frf(FREQUENCY),
+             rear_suspension(p).frf(FREQUENCY)]
+    assembly = Assembly.of(three, INTERFACES)
+    with pytest.raises(DimensionError, match="exactly two substructures.*lm-fbs"):
+        jetmundsen_values(assembly, [f.values for f in three], DOFS, DOFS)
+
+
+def test_primal_values_batched_equals_per_trial():
+    problem = half_car_problem(FREQUENCY[:50])
+    blocks = _noisy(problem, 3)
+    batched = primal_values(problem.assembly, blocks, DOFS, DOFS)
+    for t in range(3):
+        single = primal_values(problem.assembly, [b[t] for b in blocks], DOFS, DOFS)
+        np.testing.assert_array_equal(batched[t], single)

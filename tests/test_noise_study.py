@@ -1,0 +1,122 @@
+"""Monte Carlo statistics, linear propagation, reproducibility and findings."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from noise_helpers import ALL_COMPONENTS, DOFS, INTERFACES, half_car_problem, paper_parameters
+from pipeline.config import NoiseCase, NoiseSection, TestRigSection
+from pipeline.noise import Perturbation, Proportional, placement_masks
+from pipeline.noise_findings import findings, summary_block
+from pipeline.noise_study import (NOISE_COLUMNS, couple_all, draw_trials, linear_variance,
+                                  noise_table, run_noise_study)
+
+PAPER_COMPONENTS = (("u3", "u3"), ("u4", "u4"), ("u1", "u2"))
+
+
+@pytest.fixture(scope="module")
+def paper_study():
+    """1 % and 5 % proportional noise on every entry, 300 trials, 0.05-30 Hz."""
+    problem = half_car_problem(np.linspace(0.05, 30.0, 600), PAPER_COMPONENTS)
+    section = NoiseSection(seed=1, trials=300, cases=(
+        NoiseCase(models=("proportional",), levels=(0.01, 0.05)),))
+    return run_noise_study(problem, section, [0.999, 1.6, 9.208, 9.317], progress=False)
+
+
+def _resonance(stiffness: float, mass: float) -> float:
+    return float(np.sqrt(stiffness / mass) / (2 * np.pi))
+
+
+def test_h33_and_h44_error_peaks_at_the_suspension_resonances(paper_study):
+    p = paper_parameters()
+    one_percent = summary_block(paper_study)["results"][0]
+    assert one_percent["level"] == 0.01
+    h33 = one_percent["components"]["H(u3,u3)"]
+    h44 = one_percent["components"]["H(u4,u4)"]
+    assert abs(h33["peak_frequency_hz"] - _resonance(p.K_tf, p.m_uf)) < 0.2      # 8.86 Hz
+    assert abs(h44["peak_frequency_hz"] - _resonance(p.K_tr, p.m_ur)) < 0.2      # 9.00 Hz
+    assert 0.3 < h33["rel_error_rms_at_peak"] < 0.6            # ~44 % (NOTES.md)
+    peak = h33["amplification_peaks"][0]
+    assert peak["subsystem"] == "suspension"
+    assert abs(peak["nearest_subsystem_resonance_hz"] - 8.86) < 0.05
+
+
+def test_bias_is_reported_at_five_percent(paper_study):
+    five = summary_block(paper_study)["results"][1]
+    h33 = five["components"]["H(u3,u3)"]
+    assert abs(h33["peak_frequency_hz"] - 8.86) < 0.2
+    assert h33["magnitude_ratio_median_at_peak"] > 1.5         # median |H33| ~2x true
+    text = " ".join(findings(paper_study))
+    assert "biased, median |H| / |H_exact| 1.9" in text or "biased, median |H| / |H_exact| 2" \
+        in text
+    assert "resonance of 'suspension'" in text
+
+
+def test_findings_report_identity_and_the_reciprocity_assumption(paper_study):
+    text = findings(paper_study)
+    assert text[0].startswith("On identical noisy draws lm-fbs, jetmundsen-measured and "
+                              "primal agree to")
+    assert "same coupling written three ways" in text[0]
+    assert "Jetmundsen's eq. 10 as printed" in text[1]
+    assert "no reciprocal case was run" in text[1]
+    stats = paper_study.levels[0]
+    assert stats.max_difference["primal"] < 1e-9
+    assert stats.max_difference["jetmundsen-measured"] < 1e-9
+    assert stats.max_difference["jetmundsen"] > 1e-2
+
+
+def test_noise_table_has_the_contract_columns(paper_study):
+    table = noise_table(paper_study)
+    assert tuple(table.columns) == NOISE_COLUMNS
+    assert len(table) == 4 * 2 * 3 * 600
+    lm = table[table.method == "lm-fbs"]
+    assert lm.linear_rel_error_std.notna().all()
+    assert table[table.method != "lm-fbs"].linear_rel_error_std.isna().all()
+    assert set(table.noise_model) == {"proportional"} and set(table.n_trials) == {300}
+
+
+def _monte_carlo_std(problem, noise, trials):
+    blocks = draw_trials(problem, noise, 3, (0, 0), range(trials))
+    coupled = couple_all(problem, blocks, ("lm-fbs",), 512.0)[0]     # (trial, line, comp)
+    return np.std(coupled, axis=0)
+
+
+@pytest.mark.parametrize("reciprocal", [False, True])
+def test_linear_propagation_matches_monte_carlo_at_every_line(reciprocal):
+    """0.1 % proportional noise, 2000 trials: first-order std within 10 % of the sample
+    std at every line and component (53 lines, including the amplification peaks)."""
+    frequency = np.sort(np.concatenate([np.linspace(0.05, 30.0, 50), [1.17, 8.86, 9.0]]))
+    problem = half_car_problem(frequency)
+    noise = Perturbation((Proportional(0.001),), placement_masks(problem.assembly.frfs, INTERFACES,
+                                                          "all"), reciprocal)
+    linear = np.sqrt(linear_variance(problem.assembly, problem.blocks,
+                                     noise.variance(problem.blocks), DOFS, DOFS,
+                                     reciprocal=reciprocal)).reshape(frequency.size, -1)
+    sampled = _monte_carlo_std(problem, noise, 2000)
+    ratio = linear / sampled
+    assert ratio.shape == (frequency.size, len(ALL_COMPONENTS))
+    assert np.all(np.abs(ratio - 1) < 0.10), (ratio.min(), ratio.max())
+
+
+def _small_section(**changes):
+    section = NoiseSection(seed=42, trials=12, cases=(
+        NoiseCase(models=("proportional", "calibration"), levels=(0.02,), name="mixed"),
+        NoiseCase(models=("test-rig",), levels=(0.01,), trials=5,
+                  test_rig=TestRigSection(averages=4))))
+    return dataclasses.replace(section, **changes)
+
+
+def test_same_seed_different_batch_sizes_give_identical_tables(tmp_path):
+    problem = half_car_problem(np.linspace(0.05, 30.0, 120), PAPER_COMPONENTS)
+    tables = []
+    for changes in ({"batch_trials": 1}, {"batch_trials": 5}, {"memory_budget_mb": 0.05}, {}):
+        result = run_noise_study(problem, _small_section(**changes), [1.0], progress=False)
+        path = tmp_path / f"noise-{len(tables)}.parquet"
+        noise_table(result).to_parquet(path, index=False)
+        tables.append(path.read_bytes())
+    assert all(table == tables[0] for table in tables[1:])
+    other = run_noise_study(problem, _small_section(seed=43), [1.0], progress=False)
+    assert not noise_table(other).equals(noise_table(result))
