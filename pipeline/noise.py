@@ -235,36 +235,61 @@ class TestRig(NoiseModel):
             Estimated ordinary coherence, 0..1.
         """
         sample_rate, segment, shared, n_samples = self.grid(frequency)
+        factor = self._sensor_factor(frequency)
+        force, response = self._record(factor * values, frequency, sample_rate, n_samples, rng)
+        lines, estimate, coherence = self._welch_h1(force, response, sample_rate, segment,
+                                                    segment - shared)
+        in_band = (lines >= frequency[0] - lines[1]) & (lines <= frequency[-1] + lines[1])
+        estimate = _interpolate(frequency, lines[in_band], estimate[in_band])
+        coherence = np.clip(_interpolate(frequency, lines[in_band], coherence[in_band]), 0, 1)
+        return estimate / factor, coherence
+
+    def _record(self, sensor: np.ndarray, frequency: np.ndarray, sample_rate: float,
+                n_samples: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Force and noisy response signals of one run per reference.
+
+        Returns
+        -------
+        force : ndarray, shape (n_in, n_samples)
+        response : ndarray, shape (n_in, n_out, n_samples)
+            Sensor quantity (e.g. acceleration) plus white sensor noise.
+        """
         record = np.fft.rfftfreq(n_samples, 1.0 / sample_rate)
         band = np.flatnonzero((record >= frequency[0]) & (record <= frequency[-1]))
-        factor = self._sensor_factor(frequency)
-        n_out, n_in = values.shape[1:]
+        n_out, n_in = sensor.shape[1:]
         force = np.zeros((n_in, record.size), dtype=np.complex128)
         force[:, band] = complex_normal(rng, (n_in, band.size))
         spectrum = np.zeros((n_in, n_out, record.size), dtype=np.complex128)
-        spectrum[..., band] = _interpolate(record[band], frequency, factor * values).transpose(2, 1, 0) \
-            * force[:, None, band]
+        frf = _interpolate(record[band], frequency, sensor)          # (band, out, in)
+        spectrum[..., band] = frf.transpose(2, 1, 0) * force[:, None, band]
         x = scipy.fft.irfft(force, n_samples, axis=-1)
         y = scipy.fft.irfft(spectrum, n_samples, axis=-1)
         # each response sensor has one noise floor, set by its largest response RMS
         rms = np.sqrt(np.mean(y**2, axis=-1, keepdims=True)).max(axis=0, keepdims=True)
-        y += self.level * rms * rng.standard_normal(y.shape)
+        return x, y + self.level * rms * rng.standard_normal(y.shape)
+
+    def _welch_h1(self, x: np.ndarray, y: np.ndarray, sample_rate: float, segment: int,
+                  hop: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """H1 and coherence from averaged periodograms.
+
+        Returns
+        -------
+        lines : ndarray, shape (segment // 2 + 1,)
+            Welch grid, Hz.
+        estimate, coherence : ndarray, shape (n_lines_w, n_out, n_in)
+        """
         window = scipy.signal.get_window(self.window, segment)
-        x_segments = _segment_spectra(x, window, segment - shared, self.averages)[:, None]
-        y_segments = _segment_spectra(y, window, segment - shared, self.averages)
+        x_segments = _segment_spectra(x, window, hop, self.averages)[:, None]
+        y_segments = _segment_spectra(y, window, hop, self.averages)
         pxx = np.mean(np.abs(x_segments) ** 2, axis=-2)      # (n_in, 1, n_lines_w)
         pyy = np.mean(np.abs(y_segments) ** 2, axis=-2)      # (n_in, n_out, n_lines_w)
         pxy = np.mean(np.conj(x_segments) * y_segments, axis=-2)
-        lines = np.fft.rfftfreq(segment, 1.0 / sample_rate)
-        in_band = (lines >= frequency[0] - lines[1]) & (lines <= frequency[-1] + lines[1])
-        lines = lines[in_band]
-        estimate = (pxy[..., in_band] / pxx[..., in_band]).transpose(2, 1, 0)
-        power = pxx[..., in_band] * pyy[..., in_band]
-        coherence = np.divide(np.abs(pxy[..., in_band]) ** 2, power, where=power > 0,
-                              out=np.zeros(power.shape)).transpose(2, 1, 0)
-        estimate = _interpolate(frequency, lines, estimate)
-        coherence = np.clip(_interpolate(frequency, lines, coherence), 0.0, 1.0)
-        return estimate / factor, coherence
+        power = pxx * pyy
+        coherence = np.divide(np.abs(pxy) ** 2, power, where=power > 0,
+                              out=np.zeros(power.shape))
+        estimate = np.divide(pxy, pxx, where=pxx > 0, out=np.zeros(pxy.shape, complex))
+        return (np.fft.rfftfreq(segment, 1.0 / sample_rate), estimate.transpose(2, 1, 0),
+                coherence.transpose(2, 1, 0))
 
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:

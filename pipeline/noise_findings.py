@@ -203,7 +203,8 @@ def _peaks(result: NoiseStudyResult, stats: LevelStatistics,
             continue
         local, c = np.unravel_index(np.argmax(rms[lines]), (lines.size, rms.shape[1]))
         assembly = _nearest(f, result.assembly_resonances_hz)
-        where = "" if assembly is None else f", nearest assembly natural frequency {assembly:.2f} Hz"
+        where = ("" if assembly is None
+                 else f", nearest assembly natural frequency {assembly:.2f} Hz")
         near.append(f"near the {f:.2f} Hz resonance of '{name}'{where}: "
                     f"{_at_line(result, stats, int(lines[local]), int(c))}")
     return text + ("; " + "; ".join(near) if near else "") + "."
