@@ -269,9 +269,10 @@ def _with_source(config: StudyConfig, path: Path) -> StudyConfig:
 def describe(config: StudyConfig) -> Mapping[str, Any]:
     """The config as plain data (for provenance in reports and summaries)."""
     def plain(value: Any) -> Any:
-        if is_dataclass(value):
+        if is_dataclass(value):  # an optional section left out stays out
             return {f.name: plain(getattr(value, f.name)) for f in fields(value)
-                    if not f.metadata.get("internal")}
+                    if not f.metadata.get("internal")
+                    and not (f.default is None and getattr(value, f.name) is None)}
         if isinstance(value, tuple | list):
             return [plain(v) for v in value]
         if isinstance(value, dict):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from pipeline.noise_findings import (component_summary, amplification, component_name, findings,
                                      linear_agreement)
 from pipeline.noise_study import NoiseStudyResult
@@ -27,12 +29,17 @@ def add_noise_section(report: Report, result: NoiseStudyResult) -> None:
     problem = result.problem
     titles = [component_name(*c) for c in problem.components]
     exact = problem.exact_components()
+    resonances = [f for hz in result.subsystem_resonances_hz.values() for f in hz]
+    zoom = (float(problem.frequency[0]),
+            float(min(problem.frequency[-1], 1.5 * max(resonances, default=np.inf))))
     for stats in result.levels:
         label = f"{stats.case}, level {stats.level:g}, {stats.n_trials} trials"
         report.add_figure(
             noise_figures.percentile_bands(problem.frequency, exact, stats.magnitude_ratio,
-                                           stats.methods, titles, f"|H| bands: {label}"),
-            f"5-95 % band and median of |H| per method over the exact curve ({label}); "
+                                           stats.methods, titles, f"|H| bands: {label}",
+                                           zoom),
+            f"5-95 % band and median of |H| per method over the exact curve ({label}), "
+            f"{zoom[0]:g}-{zoom[1]:.3g} Hz (1.5 x the highest subsystem resonance); "
             "methods that coincide draw on top of each other")
         report.add_figure(
             noise_figures.error_versus_frequency(problem.frequency, stats.rel_error_rms,

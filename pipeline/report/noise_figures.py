@@ -23,7 +23,7 @@ def _grid(n_panels: int, height: float = 2.0) -> tuple[Figure, list[Axes]]:
     figure = Figure(figsize=(9.0, height * rows + 0.8))
     axes = figure.subplots(rows, columns, sharex=True, squeeze=False).ravel()
     figure.subplots_adjust(left=0.09, right=0.98, bottom=0.6 / (height * rows + 0.8),
-                           top=1 - 0.5 / (height * rows + 0.8), hspace=0.35, wspace=0.22)
+                           top=1 - 0.75 / (height * rows + 0.8), hspace=0.35, wspace=0.22)
     for extra in axes[n_panels:]:
         extra.set_visible(False)
     return figure, list(axes[:n_panels])
@@ -41,7 +41,8 @@ def _log_panel(ax: Axes, title: str, ylabel: str) -> None:
 
 
 def percentile_bands(frequency: np.ndarray, exact: np.ndarray, bands: np.ndarray,
-                     methods: Sequence[str], titles: Sequence[str], title: str) -> Figure:
+                     methods: Sequence[str], titles: Sequence[str], title: str,
+                     xlim: tuple[float, float] | None = None) -> Figure:
     """5-95 % bands and median of |H| per method over the exact curve, one panel a component.
 
     Parameters
@@ -55,6 +56,8 @@ def percentile_bands(frequency: np.ndarray, exact: np.ndarray, bands: np.ndarray
     methods, titles : sequence of str
         Method names (axis 1 of ``bands``) and component names.
     title : str
+    xlim : (float, float), optional
+        Frequency range shown, Hz (the bands are narrow where nothing is amplified).
     """
     figure, axes = _grid(len(titles))
     magnitude = np.abs(exact)
@@ -68,6 +71,8 @@ def percentile_bands(frequency: np.ndarray, exact: np.ndarray, bands: np.ndarray
             ax.plot(frequency, bands[1, m, :, c] * magnitude[:, c], color=colour, lw=0.8,
                         ls=(0, (4, 2)) if m else "-")
         _log_panel(ax, name, "|H| [m/N]")
+        if xlim is not None:
+            ax.set_xlim(*xlim)
     axes[0].legend(fontsize=7, ncol=2)
     for ax in axes[-2:]:
         ax.set_xlabel("frequency [Hz]")
