@@ -269,10 +269,9 @@ def _with_source(config: StudyConfig, path: Path) -> StudyConfig:
 def describe(config: StudyConfig) -> Mapping[str, Any]:
     """The config as plain data (for provenance in reports and summaries)."""
     def plain(value: Any) -> Any:
-        if is_dataclass(value):  # an optional section left out stays out
+        if is_dataclass(value):
             return {f.name: plain(getattr(value, f.name)) for f in fields(value)
-                    if not f.metadata.get("internal")
-                    and not (f.default is None and getattr(value, f.name) is None)}
+                    if not f.metadata.get("internal")}
         if isinstance(value, tuple | list):
             return [plain(v) for v in value]
         if isinstance(value, dict):
