@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from noise_helpers import ALL_COMPONENTS, INTERFACES, half_car_problem  # noqa: E402
+from tests.noise_helpers import ALL_COMPONENTS, INTERFACES, half_car_problem  # noqa: E402
 from pipeline.noise import Perturbation, Proportional, placement_masks  # noqa: E402
 from pipeline.noise_study import NOISE_METHODS, monte_carlo  # noqa: E402
 

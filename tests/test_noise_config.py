@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from noise_helpers import DATA, example_config
+from tests.noise_helpers import DATA, example_config
 from pipeline.cli import main
 from pipeline.config import load_config
 from pipeline.errors import ConfigError

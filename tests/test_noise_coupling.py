@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from noise_helpers import DOFS, INTERFACES, half_car_problem, paper_parameters
+from tests.noise_helpers import DOFS, INTERFACES, half_car_problem, paper_parameters
 from pipeline.coupling import Bushing, couple
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.jetmundsen import jetmundsen_values

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from noise_helpers import INTERFACES, half_car_problem
+from tests.noise_helpers import INTERFACES, half_car_problem
 from pipeline.errors import DimensionError
 from pipeline.models.lumped import LumpedBuilder
 from pipeline.noise import (Calibration, Floor, Perturbation, Proportional, TestRig,

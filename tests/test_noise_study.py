@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from noise_helpers import ALL_COMPONENTS, DOFS, INTERFACES, half_car_problem, paper_parameters
+from tests.noise_helpers import ALL_COMPONENTS, DOFS, INTERFACES, half_car_problem, paper_parameters
 from pipeline.config import NoiseCase, NoiseSection, TestRigSection
 from pipeline.noise import Perturbation, Proportional, placement_masks
 from pipeline.noise_findings import findings, summary_block
