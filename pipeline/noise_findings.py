@@ -62,7 +62,13 @@ def amplification_peaks(result: NoiseStudyResult, stats: LevelStatistics, compon
 
 
 def component_summary(result: NoiseStudyResult, stats: LevelStatistics, c: int
-                     ) -> dict[str, Any]:
+                      ) -> dict[str, Any]:
+    """lm-fbs statistics of component ``c`` at its line of largest RMS error.
+
+    Returns the peak frequency (Hz), the RMS, median and 95th-percentile relative
+    errors and the median magnitude ratio there, the linear-propagation std (or
+    None) and the component's :func:`amplification_peaks`.
+    """
     lm = stats.methods.index("lm-fbs")
     line = int(np.argmax(stats.rel_error_rms[lm, :, c]))
     linear = stats.linear_rel_error_std
@@ -147,7 +153,7 @@ def _jetmundsen(result: NoiseStudyResult) -> str | None:
     parts = []
     if plain:
         each = ", ".join(f"{_percent(worst)} ({stats.case} at {stats.level:g}, RMS error "
-                         f"{_rms_factor(stats):.3g} x that of lm-fbs, median over lines and "
+                         f"{_rms_factor(stats):.2f} x that of lm-fbs, median over lines and "
                          "components)" for worst, stats in plain)
         parts.append("Jetmundsen's eq. 10 as printed (row block = transpose of the measured "
                      "column block, i.e. reciprocity assumed) differs from lm-fbs on "

@@ -223,6 +223,8 @@ class Chunking:
 
     Three quarters of the budget hold the per-trial errors of a chunk of lines
     (float32, needed whole for the quantiles), one quarter a batch of trials.
+    Every trial draws its noise for the whole axis (so the draws do not depend on
+    the chunking); with more than one chunk the draws are repeated per chunk.
     """
 
     batch_trials: int

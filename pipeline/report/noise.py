@@ -77,7 +77,7 @@ def _results_table(report: Report, result: NoiseStudyResult) -> None:
          "median |H|/|H_exact|", "linear std", "linear/MC (median)"], rows,
         caption="lm-fbs at the line of largest RMS error per component")
     report.add_table(
-        ["case", "level", *[f"max |H - H_lm-fbs| / |H_exact|: {m}"
+        ["case", "level", *[f"max |H - H_lm-fbs| / max_f |H_exact|: {m}"
                             for m in result.methods if m != "lm-fbs"]],
         [(stats.case, stats.level, *stats.max_difference.values()) for stats in result.levels],
         caption="largest difference to lm-fbs over all trials, lines and components, on "
