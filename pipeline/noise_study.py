@@ -566,6 +566,10 @@ def check_noise(config: StudyConfig, substructures: Sequence[str], dofs: Sequenc
     if dummy_mass > 0:
         problems.append(f"noise: the exact reference has no dummy mass but m_d = {dummy_mass} "
                         "kg; set study.overrides = {m_d = 0.0} for a noise study")
+    if config.coupling.compliance:
+        problems.append("noise: the exact reference (the directly assembled model) has no "
+                        "bushings, so a noise study cannot use coupling.compliance; remove "
+                        "the [[coupling.compliance]] tables")
     for i, (out, inp) in enumerate(section.components):
         for dof in (out, inp):
             if dof not in dofs:

@@ -104,11 +104,20 @@ def test_bad_noise_values_are_config_errors_naming_key_and_fix(tmp_path, noise, 
 
 
 def test_dummy_mass_is_refused_with_the_fix(tmp_path):
-    path = _study(tmp_path, GOOD.replace("[noise]", "[noise]"))
+    path = _study(tmp_path, GOOD)
     text = path.read_text().replace('title = "Half-vehicle GRCFBS validation"',
                                     'title = "t"\noverrides = {m_d = 2.0}')
     path.write_text(text)
     with pytest.raises(ConfigError, match=r"noise: .*m_d = 2\.0 kg; set study\.overrides"):
+        prepare(load_config(path))
+
+
+def test_bushings_are_refused_with_the_fix(tmp_path):
+    path = _study(tmp_path, GOOD)
+    text = path.read_text().replace("[reference]", "[[coupling.compliance]]\n"
+                                    'pair = ["u1", "u1b"]\nstiffness = 1e5\n\n[reference]')
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=r"noise: .*remove the \[\[coupling\.compliance\]\]"):
         prepare(load_config(path))
 
 
