@@ -1,0 +1,238 @@
+"""What a noise study found: amplification peaks, the summary block and the findings text.
+
+Everything here is computed from the measured statistics of a
+:class:`pipeline.noise_study.NoiseStudyResult`; no number in the findings is
+written by hand.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from pipeline.compare import peaks
+from pipeline.noise_study import LevelStatistics, NoiseStudyResult, N_AMPLIFICATION_PEAKS
+
+#: Methods that are the same coupling as lm-fbs on identical data.
+SAME_AS_LM_FBS = ("jetmundsen-measured", "primal")
+#: Largest method difference still called round-off (double precision times the
+#: condition numbers of noisy subsystem receptances).
+ROUND_OFF = 1e-6
+#: |median ratio - 1| above which a magnitude is called biased.
+BIAS_TOLERANCE = 0.1
+
+
+def component_name(output: str, input: str) -> str:  # noqa: A002
+    """``H(output,input)``, as in ``summary.json``'s peaks."""
+    return f"H({output},{input})"
+
+
+def _nearest(value: float, candidates: Sequence[float]) -> float | None:
+    return min(candidates, key=lambda c: abs(c - value)) if len(candidates) else None
+
+
+def amplification(stats: LevelStatistics) -> np.ndarray:
+    """lm-fbs RMS relative error / input level, shape (n_freq, n_comp)."""
+    return stats.rel_error_rms[stats.methods.index("lm-fbs")] / stats.level
+
+
+def amplification_peaks(result: NoiseStudyResult, stats: LevelStatistics, component: int
+                        ) -> list[dict[str, Any]]:
+    """The largest local maxima of the amplification of one component.
+
+    Each peak names the nearest drive-point resonance of a subsystem and the
+    nearest undamped natural frequency of the assembly, so a peak at a
+    subsystem resonance that the assembly does not share stands out.
+    """
+    frequency = result.problem.frequency
+    curve = amplification(stats)[:, component]
+    found = peaks(frequency, curve)[0]
+    heights = np.interp(found, frequency, curve)
+    resonances = [(f, name) for name, hz in result.subsystem_resonances_hz.items() for f in hz]
+    rows = []
+    for f, height in sorted(zip(found, heights), key=lambda p: -p[1])[:N_AMPLIFICATION_PEAKS]:
+        near = min(resonances, key=lambda r: abs(r[0] - f)) if resonances else (None, None)
+        rows.append({"frequency_hz": round(float(f), 4), "amplification": float(height),
+                     "nearest_subsystem_resonance_hz": near[0], "subsystem": near[1],
+                     "nearest_assembly_natural_frequency_hz": _nearest(
+                         float(f), result.assembly_resonances_hz)})
+    return rows
+
+
+def component_summary(result: NoiseStudyResult, stats: LevelStatistics, c: int
+                      ) -> dict[str, Any]:
+    """lm-fbs statistics of component ``c`` at its line of largest RMS error.
+
+    Returns the peak frequency (Hz), the RMS, median and 95th-percentile relative
+    errors and the median magnitude ratio there, the linear-propagation std (or
+    None) and the component's :func:`amplification_peaks`.
+    """
+    lm = stats.methods.index("lm-fbs")
+    line = int(np.argmax(stats.rel_error_rms[lm, :, c]))
+    linear = stats.linear_rel_error_std
+    return {
+        "peak_frequency_hz": float(result.problem.frequency[line]),
+        "rel_error_rms_at_peak": float(stats.rel_error_rms[lm, line, c]),
+        "rel_error_median_at_peak": float(stats.rel_error_median[lm, line, c]),
+        "rel_error_p95_at_peak": float(stats.rel_error_p95[lm, line, c]),
+        "magnitude_ratio_median_at_peak": float(stats.ratio_median()[lm, line, c]),
+        "linear_rel_error_std_at_peak": None if linear is None else float(linear[line, c]),
+        "amplification_peaks": amplification_peaks(result, stats, c),
+    }
+
+
+def linear_agreement(result: NoiseStudyResult, stats: LevelStatistics) -> dict[str, Any] | None:
+    """Linear-propagation std / Monte Carlo RMS error of lm-fbs over every line and component."""
+    if stats.linear_rel_error_std is None:
+        return None
+    ratio = stats.linear_rel_error_std / stats.rel_error_rms[stats.methods.index("lm-fbs")]
+    line, c = np.unravel_index(np.argmax(np.abs(np.log(ratio))), ratio.shape)
+    return {"median_ratio": float(np.median(ratio)), "min_ratio": float(ratio.min()),
+            "max_ratio": float(ratio.max()),
+            "worst_frequency_hz": float(result.problem.frequency[line]),
+            "worst_component": component_name(*result.problem.components[c])}
+
+
+def summary_block(result: NoiseStudyResult) -> dict[str, Any]:
+    """The ``noise`` block of ``summary.json``."""
+    section, problem = result.section, result.problem
+    return {
+        "seed": section.seed,
+        "methods": list(result.methods),
+        "components": [component_name(*c) for c in problem.components],
+        "subsystem_resonances_hz": result.subsystem_resonances_hz,
+        "assembly_natural_frequencies_hz": result.assembly_resonances_hz,
+        "cases": [{"name": case.label, "models": list(case.models),
+                   "placement": case.placement, "substructures": list(case.substructures),
+                   "reciprocal": case.reciprocal, "levels": list(case.levels),
+                   "n_trials": case.trials or section.trials} for case in section.cases],
+        "results": [{
+            "case": stats.case, "level": stats.level, "n_trials": stats.n_trials,
+            "max_difference_vs_lm_fbs": stats.max_difference,
+            "components": {component_name(*comp): component_summary(result, stats, c)
+                           for c, comp in enumerate(problem.components)},
+            "linear_vs_monte_carlo": linear_agreement(result, stats),
+        } for stats in result.levels],
+        "findings": findings(result),
+    }
+
+
+# ----------------------------------------------------------------- findings
+def _percent(value: float) -> str:
+    return f"{100 * value:.3g} %"
+
+
+def _identity(result: NoiseStudyResult) -> str | None:
+    same = [m for m in SAME_AS_LM_FBS if m in result.methods]
+    if not same:
+        return None
+    worst, stats = max(((max(stats.max_difference[m] for m in same), stats)
+                        for stats in result.levels), key=lambda item: item[0])
+    verdict = ("round-off (amplified where a noisy subsystem receptance is nearly singular "
+               "and primal coupling inverts it): they are the same coupling written three ways"
+               if worst < ROUND_OFF else "more than round-off: check the implementations")
+    return (f"On identical noisy draws lm-fbs, {' and '.join(same)} agree to {worst:.1e} "
+            "(largest |H_method - H_lm-fbs| / max_f |H_exact| over every trial, line and "
+            f"component; worst case {stats.case} at {stats.level:g}): {verdict}.")
+
+
+def _rms_factor(stats: LevelStatistics) -> float:
+    lm, jm = stats.methods.index("lm-fbs"), stats.methods.index("jetmundsen")
+    return float(np.median(stats.rel_error_rms[jm] / stats.rel_error_rms[lm]))
+
+
+def _jetmundsen(result: NoiseStudyResult) -> str | None:
+    if "jetmundsen" not in result.methods:
+        return None
+    reciprocal = {case.label: case.reciprocal for case in result.section.cases}
+    rows = [(stats.max_difference["jetmundsen"], stats) for stats in result.levels]
+    plain = [r for r in rows if not reciprocal[r[1].case]]
+    mirrored = [r for r in rows if reciprocal[r[1].case]]
+    parts = []
+    if plain:
+        each = ", ".join(f"{_percent(worst)} ({stats.case} at {stats.level:g}, RMS error "
+                         f"{_rms_factor(stats):.2f} x that of lm-fbs, median over lines and "
+                         "components)" for worst, stats in plain)
+        parts.append("Jetmundsen's eq. 10 as printed (row block = transpose of the measured "
+                     "column block, i.e. reciprocity assumed) differs from lm-fbs on "
+                     f"non-reciprocal noise by up to {each} of max_f |H_exact|")
+    if mirrored:
+        worst, stats = max(mirrored, key=lambda r: r[0])
+        verdict = "round-off" if worst < ROUND_OFF else "more than round-off"
+        parts.append(f"with reciprocal noise ({stats.case}) the difference is {worst:.1e}, "
+                     f"{verdict}")
+    else:
+        parts.append("no reciprocal case was run to confirm that the difference comes from "
+                     "the reciprocity assumption alone")
+    return "; ".join(parts) + "."
+
+
+def resonance_clusters(result: NoiseStudyResult, tolerance_hz: float = 0.05
+                       ) -> list[tuple[float, str]]:
+    """Subsystem drive-point resonances, those closer than ``tolerance_hz`` merged."""
+    merged: list[tuple[float, str]] = []
+    for f, name in sorted((f, name) for name, hz in result.subsystem_resonances_hz.items()
+                          for f in hz):
+        if not merged or f - merged[-1][0] > tolerance_hz or name != merged[-1][1]:
+            merged.append((f, name))
+    return merged
+
+
+def _at_line(result: NoiseStudyResult, stats: LevelStatistics, line: int, c: int) -> str:
+    lm = stats.methods.index("lm-fbs")
+    rms = stats.rel_error_rms[lm, line, c]
+    ratio = stats.ratio_median()[lm, line, c]
+    bias = "biased, " if abs(ratio - 1) > BIAS_TOLERANCE else ""
+    return (f"{component_name(*result.problem.components[c])} {_percent(rms)} RMS error at "
+            f"{result.problem.frequency[line]:.3f} Hz (amplification {rms / stats.level:.3g}; "
+            f"{bias}median |H| / |H_exact| {ratio:.3g})")
+
+
+def _peaks(result: NoiseStudyResult, stats: LevelStatistics,
+           window_hz: float = 0.2) -> str:
+    """Where this level's lm-fbs error is largest: overall and near each subsystem resonance
+    (within ``window_hz``, or half the distance to the next resonance if closer)."""
+    frequency = result.problem.frequency
+    rms = stats.rel_error_rms[stats.methods.index("lm-fbs")]
+    line, c = np.unravel_index(np.argmax(rms), rms.shape)
+    text = (f"{stats.case} at level {stats.level:g} ({stats.n_trials} trials): median RMS "
+            f"error over all lines and components {_percent(float(np.median(rms)))}; largest "
+            f"{_at_line(result, stats, int(line), int(c))}")
+    near = []
+    resonances = resonance_clusters(result)
+    for i, (f, name) in enumerate(resonances):
+        gaps = [abs(f - g) / 2 for j, (g, _) in enumerate(resonances) if j != i]
+        lines = np.flatnonzero(np.abs(frequency - f) <= min([window_hz, *gaps]))
+        if lines.size == 0:
+            continue
+        local, c = np.unravel_index(np.argmax(rms[lines]), (lines.size, rms.shape[1]))
+        assembly = _nearest(f, result.assembly_resonances_hz)
+        where = ("" if assembly is None
+                 else f", nearest assembly natural frequency {assembly:.2f} Hz")
+        near.append(f"near the {f:.2f} Hz resonance of '{name}'{where}: "
+                    f"{_at_line(result, stats, int(lines[local]), int(c))}")
+    return text + ("; " + "; ".join(near) if near else "") + "."
+
+
+def _linear(result: NoiseStudyResult) -> list[str]:
+    found = []
+    for stats in result.levels:
+        agreement = linear_agreement(result, stats)
+        if agreement is None:
+            continue
+        found.append(
+            f"Linear (first-order) propagation for lm-fbs at {stats.case} {stats.level:g}: "
+            f"std / Monte Carlo RMS error has median {agreement['median_ratio']:.3f}, range "
+            f"{agreement['min_ratio']:.3g}-{agreement['max_ratio']:.3g} (worst at "
+            f"{agreement['worst_frequency_hz']:.3f} Hz, {agreement['worst_component']}).")
+    return found
+
+
+def findings(result: NoiseStudyResult) -> list[str]:
+    """Findings sentences, each computed from the measured statistics."""
+    parts = [_identity(result), _jetmundsen(result)]
+    parts += [_peaks(result, stats) for stats in result.levels]
+    parts += _linear(result)
+    return [p for p in parts if p]
