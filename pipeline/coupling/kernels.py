@@ -186,8 +186,8 @@ def _memory_order(reference: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray
 
 def _accumulate(out: np.ndarray, rows: Index, cols: Index, values: np.ndarray,
                 sign: float) -> None:
-    """``out[:, rows, cols] += sign * values``, in place through a view where possible."""
-    where = (slice(None), *_index(rows, cols))
+    """``out[..., rows, cols] += sign * values``, in place through a view where possible."""
+    where = (Ellipsis, *_index(rows, cols))
     if not (isinstance(rows, slice) and isinstance(cols, slice)):
         out[where] = out[where] + sign * values
         return
@@ -195,52 +195,64 @@ def _accumulate(out: np.ndarray, rows: Index, cols: Index, values: np.ndarray,
     (np.add if sign > 0 else np.subtract)(view, values, out=view)
 
 
-def new_array(n: int, rows: int, cols: int, *, batch_last: bool, zero: bool = False
-              ) -> np.ndarray:
-    """A new complex array of shape (n, rows, cols), stored batch-last if asked.
+def new_array(batch: tuple[int, ...], rows: int, cols: int, *, batch_last: bool,
+              zero: bool = False) -> np.ndarray:
+    """A new complex array of shape ``batch + (rows, cols)``, stored batch-last if asked.
 
-    Batch-last storage (rows, cols, n) suits many small per-line matrices: each
-    entry's values over the batch are contiguous, so elementwise arithmetic runs
-    in long inner loops instead of loops over 2 x 2 matrices.
+    Batch-last storage ``(rows, cols) + batch`` suits many small per-line matrices:
+    each entry's values over the batch are contiguous, so elementwise arithmetic
+    runs in long inner loops instead of loops over 2 x 2 matrices.
     """
     make = np.zeros if zero else np.empty
     if batch_last:
-        return make((rows, cols, n), dtype=np.complex128).transpose(2, 0, 1)
-    return make((n, rows, cols), dtype=np.complex128)
+        return np.moveaxis(make((rows, cols, *batch), dtype=np.complex128), (0, 1), (-2, -1))
+    return make((*batch, rows, cols), dtype=np.complex128)
 
 
 def gather(blocks: Sequence[np.ndarray], rows: SignedSelection, cols: SignedSelection,
-           batch: slice, out: np.ndarray | None = None, *, batch_last: bool = False
-           ) -> np.ndarray:
+           lines: slice = slice(None), out: np.ndarray | None = None, *,
+           batch_last: bool = False) -> np.ndarray:
     """Signed rows x signed columns of the block-diagonal receptance.
 
     Parameters
     ----------
-    blocks : sequence of ndarray, each shape (P, n_out_s, n_in_s)
-        Substructure FRF blocks on one flat batch axis.
+    blocks : sequence of ndarray, each shape (..., n_lines, n_out_s, n_in_s)
+        Substructure FRF blocks (leading batch axes allowed, e.g. Monte Carlo
+        trials; the kernel passes them with trials x lines merged into one axis).
     rows, cols : SignedSelection
         Which signed combinations of outputs and inputs to form.
-    batch : slice
-        Range ``start:stop`` of the batch axis to use.
-    out : ndarray, shape (stop - start, rows.size, cols.size), optional
-        Array to add into (it is *not* cleared); default a new zero array.
+    lines : slice
+        Lines to use (the third axis from the end).
+    out : ndarray, shape (..., n_sel_lines, rows.size, cols.size), optional
+        Array to write into (overwritten).
     batch_last : bool
-        Storage of the new array (see :func:`new_array`).
+        Storage of a new array (see :func:`new_array`).
 
     Returns
     -------
-    ndarray, shape (stop - start, rows.size, cols.size), complex
+    ndarray, shape (..., n_sel_lines, rows.size, cols.size), complex
         ``sum_ij sign_i sign_j Y[row_i, col_j]`` with zero between different blocks.
     """
     if out is None:
-        out = new_array(batch.stop - batch.start, rows.size, cols.size,
-                        batch_last=batch_last, zero=True)
+        batch = blocks[0][..., lines, :, :].shape[:-2]
+        out = new_array(batch, rows.size, cols.size, batch_last=batch_last, zero=True)
+    else:
+        out[...] = 0.0
+    add_gathered(blocks, rows, cols, lines, out)
+    return out
+
+
+def add_gathered(blocks: Sequence[np.ndarray], rows: SignedSelection, cols: SignedSelection,
+                 lines: slice, out: np.ndarray) -> None:
+    """``out += gather(blocks, rows, cols, lines)``, in place, through views where possible.
+
+    Parameters are those of :func:`gather`; ``out`` is updated, not cleared.
+    """
     for r in rows.parts:
         for c in cols.parts:
             if r.block == c.block:
-                values = blocks[r.block][(batch, *_index(r.local, c.local))]
+                values = blocks[r.block][(Ellipsis, lines, *_index(r.local, c.local))]
                 _accumulate(out, r.target, c.target, values, r.sign * c.sign)
-    return out
 
 
 def condition_number(interface: np.ndarray) -> np.ndarray:
@@ -419,7 +431,7 @@ def _couple_large(blocks: Sequence[np.ndarray], problem: Coupling, piece: slice,
             out[0] = product.T
         return condition
     np.matmul(np.ascontiguousarray(left), np.ascontiguousarray(right), out=out)
-    gather(blocks, problem.rows, problem.cols, piece, out=out)  # += Y_oi, through views
+    add_gathered(blocks, problem.rows, problem.cols, piece, out)  # += Y_oi, through views
     return condition
 
 
@@ -429,7 +441,6 @@ def _assign_uncoupled(blocks: Sequence[np.ndarray], problem: Coupling, piece: sl
     pairs = [(r, c) for r in problem.rows.parts for c in problem.cols.parts]
     if not all(isinstance(r.target, slice) and isinstance(c.target, slice)
                for r, c in pairs):
-        out[...] = 0.0
         gather(blocks, problem.rows, problem.cols, piece, out=out)
         return
     for r, c in pairs:
