@@ -40,8 +40,11 @@ from pipeline.coupling import couple, couple_chunks
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.methods import coupled_values
 from pipeline.frf import FRF
+from pipeline.config import NoiseSection
 from pipeline.models import half_car
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
+from pipeline.noise import Perturbation, Proportional, placement_masks
+from pipeline.noise_study import NOISE_METHODS, NoiseProblem, monte_carlo
 
 #: A result passes its check below this error (relative to each component's peak).
 TOLERANCE = 1e-9
@@ -266,12 +269,53 @@ class TwoSubsystems:
 
 
 # ------------------------------------------------------------ Monte Carlo
+class NoiseStudy:
+    """The half-car noise study (``pipeline.noise_study.monte_carlo``), end to end.
+
+    ``n_trials`` draws of 1 % proportional noise on every entry of the body and
+    suspension, coupled by the four study methods on the same draws and reduced
+    to the study's statistics of all 16 components, with the study's default
+    memory budget.  ``pipeline`` lets the study batch the trials (its default,
+    ``batch_trials=0``); ``loop`` runs the same code one trial per batch.
+    """
+
+    MEMORY_BUDGET_MB = NoiseSection.memory_budget_mb
+
+    def __init__(self, n_trials: int, n_lines: int, level: float = 0.01) -> None:
+        kernel = HalfCarNoise(1, n_lines)
+        self.kernel, self.n_trials = kernel, n_trials
+        dofs = kernel.outputs
+        self.problem = NoiseProblem(kernel.assembly, reference.direct(
+            half_car.car(kernel.parameters), kernel.frequency, dofs, dofs),
+            tuple((o, i) for o in dofs for i in dofs))
+        self.noise = Perturbation((Proportional(level),), placement_masks(
+            kernel.frfs, kernel.PAIRS, "all"))
+
+    def variants(self) -> dict[str, Callable[[], Any]]:
+        """pipeline (batched trials) and loop (one trial per batch)."""
+        return {"pipeline": lambda: self._run(0), "loop": lambda: self._run(1)}
+
+    def _run(self, batch_trials: int) -> tuple[np.ndarray, ...]:
+        return monte_carlo(self.problem, self.noise, seed=6, key=(0, 0), n_trials=self.n_trials,
+                           methods=NOISE_METHODS, memory_budget_mb=self.MEMORY_BUDGET_MB,
+                           batch_trials=batch_trials)
+
+    def check(self, result: tuple[np.ndarray, ...]) -> float:
+        """Noise-free coupling against the car, and the largest difference between
+        ``lm-fbs``, ``jetmundsen-measured`` and ``primal`` on the same draws (the
+        three are the same maths; ``jetmundsen`` assumes reciprocity and differs)."""
+        difference = result[-1]
+        same = [NOISE_METHODS.index(m) for m in ("lm-fbs", "jetmundsen-measured", "primal")]
+        return max(self.kernel.check_clean(), float(difference[same].max()))
+
+
 class HalfCarNoise:
     """The paper's half-car under 1 % proportional complex Gaussian noise.
 
     ``n_trials`` noisy copies of the body and suspension receptances (noise
     independent per entry, line and trial, drawn by a seeded
-    ``numpy.random.Generator``), coupled by each method on the same draws.
+    ``numpy.random.Generator``), coupled by each method on the same draws: the
+    coupling kernel of the noise study, alone.
     """
 
     PAIRS = [("u1", "u1b"), ("u2", "u2b")]
@@ -363,14 +407,17 @@ class HalfCarNoise:
             results.append(out)
         return results
 
-    def check(self, result: list[np.ndarray]) -> float:
-        """Noise-free coupling against the assembled car; the first and last trials of
-        each method against both implementations (:meth:`_trial` and single-trial
-        ``coupled_values``)."""
+    def check_clean(self) -> float:
+        """Noise-free coupling by each method against the assembled car."""
         exact = reference.direct(half_car.car(self.parameters), self.frequency,
                                  self.outputs, self.inputs).values
-        errors = [relative_error(couple(self.frfs, self.PAIRS, method=m).values, exact)
-                  for m, _ in self.METHODS]
+        return max(relative_error(couple(self.frfs, self.PAIRS, method=m).values, exact)
+                   for m, _ in self.METHODS)
+
+    def check(self, result: list[np.ndarray]) -> float:
+        """:meth:`check_clean`; the first and last trials of each method against both
+        implementations (:meth:`_trial` and single-trial ``coupled_values``)."""
+        errors = [self.check_clean()]
         for values, (_, transpose) in zip(result, self.METHODS):
             for trial in (0, values.shape[0] - 1):
                 blocks = [block[trial] for block in self.blocks]

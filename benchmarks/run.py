@@ -18,7 +18,8 @@ products are small; on a shared machine threads only add contention).
 The JSON file holds ``{"machine": {...}, "rows": [...], "targets": [...]}``, each
 row ``{case, variant, seconds, peak_rss_mb, ratio_to_floor, ratio_to_dense, ...}``
 with the ratios as ``seconds / seconds_of_that_variant`` (``ratio_to_dense`` is
-null for MC, whose baseline is the per-trial ``loop``: see ``ratio_to_baseline``).
+null for the MC cases, whose baseline is the per-trial ``loop``: see
+``ratio_to_baseline``).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "benchmarks")]  # benchmark this checkout
 
 import numpy as np  # noqa: E402
 
-from cases import TOLERANCE, HalfCarNoise, Size, TwoSubsystems  # noqa: E402
+from cases import TOLERANCE, HalfCarNoise, NoiseStudy, Size, TwoSubsystems  # noqa: E402
 
 #: Case -> (full size, quick size, default repeats, description).
 CASES: dict[str, tuple[Any, Any, int, str]] = {
@@ -51,8 +52,12 @@ CASES: dict[str, tuple[Any, Any, int, str]] = {
           "2 x 400 DoF, 12 interface DoFs, full output streamed (couple_chunks, 256 MB)"),
     "L-reduced": (Size(400, 12, 1000, reduced=4), Size(100, 12, 100, reduced=4), 5,
                   "as L, output 8 DoFs x 8 DoFs (couple)"),
-    "MC": ((1000, 3000), (20, 300), 3,
-           "half-car, 1 % proportional noise, trials x lines, lm-fbs + jetmundsen"),
+    "MC": ((1000, 3000), (10, 300), 3,
+           "the half-car noise study (pipeline.noise_study.monte_carlo): 1 % proportional "
+           "noise, four methods, statistics of 16 components"),
+    "MC-kernel": ((1000, 3000), (20, 300), 3,
+                  "its coupling kernel alone: coupled_values on trials x lines, lm-fbs + "
+                  "jetmundsen"),
 }
 VARIANTS = {
     "S": ("pipeline", "pipeline-frf", "dense", "floor"),
@@ -60,23 +65,26 @@ VARIANTS = {
     "M20": ("pipeline", "pipeline-frf", "dense", "floor"),
     "L": ("pipeline", "dense", "floor"),
     "L-reduced": ("pipeline", "dense", "floor"),
-    "MC": ("pipeline", "loop", "loop-couple", "floor"),
+    "MC": ("pipeline", "loop"),
+    "MC-kernel": ("pipeline", "loop", "loop-couple", "floor"),
 }
-BASELINE = {"MC": "loop"}
+BASELINE = {"MC": "loop", "MC-kernel": "loop"}
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def build(case: str, quick: bool) -> TwoSubsystems | HalfCarNoise:
+def build(case: str, quick: bool) -> TwoSubsystems | HalfCarNoise | NoiseStudy:
     """The prepared data of one case."""
     full, small, _, _ = CASES[case]
     size = small if quick else full
-    return HalfCarNoise(*size) if case == "MC" else TwoSubsystems(size)
+    if case.startswith("MC"):
+        return (NoiseStudy if case == "MC" else HalfCarNoise)(*size)
+    return TwoSubsystems(size)
 
 
 def size_label(case: str, quick: bool) -> str:
     """Dimensions of a case as run, e.g. ``2x100 DoF, k=3, 1000 lines``."""
     size = CASES[case][1 if quick else 0]
-    if case == "MC":
+    if case.startswith("MC"):
         return f"{size[0]} trials x {size[1]} lines"
     return f"2x{size.n_dof} DoF, k={size.n_interface}, {size.n_lines} lines"
 
@@ -257,7 +265,9 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         ("L full / L-reduced >= 50", speedup("L", "pipeline", ("L-reduced", "pipeline")),
          lambda v: v >= 50),
         ("MC loop / pipeline >= 10", speedup("MC", "loop"), lambda v: v >= 10),
-        ("(info) MC loop-couple / pipeline", speedup("MC", "loop-couple"), lambda v: True),
+        ("(info) MC-kernel loop / pipeline", speedup("MC-kernel", "loop"), lambda v: True),
+        ("(info) MC-kernel loop-couple / pipeline", speedup("MC-kernel", "loop-couple"),
+         lambda v: True),
     ]
     return [{"target": name, "value": value, "met": None if value is None else bool(ok(value))}
             for name, value, ok in found]

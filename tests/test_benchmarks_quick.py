@@ -21,12 +21,12 @@ def test_quick_benchmark_writes_rows_whose_checks_pass(tmp_path):
     assert done.returncode == 0, done.stderr
     report = json.loads(output.read_text())
     rows = {(row["case"], row["variant"]): row for row in report["rows"]}
-    cases = {"S", "M3", "M20", "L", "L-reduced", "MC"}
+    cases = {"S", "M3", "M20", "L", "L-reduced", "MC", "MC-kernel"}
     assert {case for case, _ in rows} == cases
-    assert {("MC", "loop"), ("L", "dense"), ("M3", "dense")} <= set(rows)
+    assert {("MC", "loop"), ("MC-kernel", "loop"), ("L", "dense"), ("M3", "dense")} <= set(rows)
     for case in cases:
         assert rows[(case, "pipeline")]["check_passed"] is True
-        assert rows[(case, "floor")]["seconds"] > 0
+        assert case == "MC" or rows[(case, "floor")]["seconds"] > 0
     for (case, variant), row in rows.items():
         assert set(row) >= {"case", "variant", "seconds", "peak_rss_mb", "ratio_to_floor",
                             "ratio_to_dense"}
