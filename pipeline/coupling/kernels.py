@@ -25,7 +25,9 @@ cache-sized pieces, in one of two ways:
 
 - large per-line problems: gather the small arrays ``G``, ``U``, ``V`` (size k per
   row or column), solve, write ``U (-G^-1 V)`` into the output with one BLAS
-  product per line, then add the blocks of ``Y_oi`` in place through views;
+  product per line, then add the blocks of ``Y_oi`` in place through views (a
+  line too large for the cache is a piece of its own: ``Y_oi`` is written first
+  and one ``zgemm`` with beta = 1 adds the update, one pass fewer over the output);
 - tiny ones (Monte Carlo on few DoFs): gather the augmented matrix
   ``[[G, V], [U, Y_oi]]`` once, stored batch-last, and form its Schur complement
   ``Y_oi - U G^-1 V`` with elementwise arithmetic over the batch (closed forms
