@@ -109,6 +109,7 @@ class ReportSection:
 NoiseModelName = Literal["proportional", "floor", "calibration", "test-rig"]
 NoisePlacement = Literal["all", "interface", "internal", "substructures"]
 NoiseMethod = Literal["lm-fbs", "jetmundsen", "jetmundsen-measured", "primal"]
+RegularisationMethod = Literal["pinv", "tsvd", "tikhonov"]
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,48 @@ class NoiseCase:
 
 
 @dataclass(frozen=True)
+class Regularisation:
+    """``regularisation``: how LM-FBS solves its interface problem (see
+    :func:`pipeline.coupling.regularise.solve_interface`)."""
+
+    method: RegularisationMethod = _doc("pinv (weighted least squares), tsvd or tikhonov")
+    rank: int | None = _doc("tsvd: singular values kept (or give threshold)", None)
+    threshold: float | None = _doc("tsvd: keep singular values >= threshold * largest", None)
+    alpha: float | None = _doc("tikhonov: parameter relative to the largest singular value",
+                               None)
+    weights: tuple[float, ...] | None = _doc("positive weight per compatibility row", None)
+
+
+@dataclass(frozen=True)
+class NoiseVariant:
+    """``[[noise.variants]]``: a filter or an interface regularisation, on the same draws."""
+
+    name: str = _doc("name in noise.parquet's variant column (default: the filter's name, "
+                     "else the regularisation method)", "")
+    filter: str | None = _doc("a pipeline.filters.FILTERS name: modal, svd, smooth, "
+                              "reciprocal", None)
+    parameters: dict[str, Any] = _doc("keyword parameters of the filter", {})
+    substructures: tuple[str, ...] = _doc("substructures filtered (default: all)", ())
+    regularisation: Regularisation | None = _doc(
+        "regularised LM-FBS interface solve (this variant couples by lm-fbs only)", None)
+
+    @property
+    def label(self) -> str:
+        """The variant's name, else its filter's, else its regularisation method."""
+        return self.name or self.filter or (self.regularisation.method
+                                            if self.regularisation else "")
+
+
+@dataclass(frozen=True)
+class NoiseComparison:
+    """``[noise.comparison]``: where the report compares the variants in numbers."""
+
+    component: tuple[str, str] | None = _doc(
+        "(output, input) compared (default: the first of noise.components)", None)
+    band_hz: tuple[float, float] | None = _doc("band in Hz (default: the whole axis)", None)
+
+
+@dataclass(frozen=True)
 class NoiseSection:
     """``[noise]``: a Monte Carlo noise-injection study (optional)."""
 
@@ -162,6 +205,12 @@ class NoiseSection:
         "(output, input) pairs with statistics (default: report.components)", ())
     memory_budget_mb: float = _doc("bound on the Monte Carlo working arrays, MB", 1024.0)
     batch_trials: int = _doc("trials coupled per batch (0 = from memory_budget_mb)", 0)
+    variants: tuple[NoiseVariant, ...] = _doc(
+        "filters / interface regularisations run on the same draws as unfiltered coupling "
+        "(variant 'none')", ())
+    comparison: NoiseComparison = _doc(
+        "component and band in which the report compares the variants",
+        NoiseComparison())
 
 
 @dataclass(frozen=True)
@@ -187,6 +236,8 @@ def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
     """Convert ``data`` to ``cls`` (a dataclass or type hint), appending problems."""
     if is_dataclass(cls):
         return _parse_dataclass(cls, data, path, problems)
+    if cls is Any:  # checked by whatever consumes it (e.g. a filter's parameters)
+        return data
     origin, args = typing.get_origin(cls), typing.get_args(cls)
     if origin is Literal:
         if data not in args:

@@ -28,14 +28,19 @@ Methods:
     Eq. 10 with the measured row block: algebraically LM-FBS, computed blockwise.
 ``primal``
     Impedance coupling, :mod:`pipeline.coupling.primal`.
+
+Variants (:mod:`pipeline.noise_variants`): every configured filter or interface
+regularisation runs on the same draws as unfiltered coupling (variant ``none``);
+the Monte Carlo stacks their statistics over the *series* (variant, method).
 """
 
 from __future__ import annotations
 
 import logging
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -49,14 +54,17 @@ from pipeline.coupling.jetmundsen import jetmundsen_values
 from pipeline.coupling.kernels import SignedSelection, gather
 from pipeline.coupling.methods import coupled_values
 from pipeline.coupling.primal import primal_values
+from pipeline.coupling.regularise import interface_matrix, regularised_values
+from pipeline.errors import ConfigError, DimensionError, FilterError
 from pipeline.frf import FRF
 from pipeline.noise import (MODEL_CLASSES, Perturbation, TestRig, placement_masks)
+from pipeline.noise_variants import NONE, Variant, check_variants, variants_of
 
 logger = logging.getLogger(__name__)
 
 NOISE_METHODS = ("lm-fbs", "jetmundsen", "jetmundsen-measured", "primal")
 #: Columns of ``noise.parquet`` (contract).
-NOISE_COLUMNS = ("method", "noise_model", "level", "output", "input", "frequency_hz",
+NOISE_COLUMNS = ("method", "variant", "noise_model", "level", "output", "input", "frequency_hz",
                  "n_trials", "rel_error_median", "rel_error_p95", "rel_error_rms",
                  "magnitude_ratio_median", "linear_rel_error_std")
 #: Quantiles of |H| / |H_exact| kept for the report's percentile bands.
@@ -174,6 +182,11 @@ class LevelStatistics:
     max_difference : dict of str to float
         Largest ``|H_method - H_lm-fbs| / max_f |H_exact|`` over trials, lines and
         components.
+    variant : str
+        The study variant (:data:`pipeline.noise_variants.NONE`: unfiltered).
+    modes : ndarray of int, shape (n_trials, n_targets)
+        Poles the variant's ``modal`` filter kept per trial and filtered
+        substructure (no columns for other variants).
     """
 
     case: str
@@ -186,6 +199,8 @@ class LevelStatistics:
     magnitude_ratio: np.ndarray
     linear_rel_error_std: np.ndarray | None
     max_difference: dict[str, float] = field(default_factory=dict)
+    variant: str = NONE
+    modes: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int64))
 
     def ratio_median(self) -> np.ndarray:
         """Median of ``|H| / |H_exact|``, shape (n_methods, n_freq, n_comp)."""
@@ -217,6 +232,54 @@ def couple_all(problem: NoiseProblem, blocks: Sequence[np.ndarray], methods: Seq
                      [..., rows, cols] for m in methods])
 
 
+def couple_variant(problem: NoiseProblem, blocks: Sequence[np.ndarray], variant: Variant,
+                   methods: Sequence[str], memory_budget_mb: float
+                   ) -> tuple[np.ndarray, Mapping[str, np.ndarray] | None]:
+    """The variant's methods on (its filtered) blocks.
+
+    Returns
+    -------
+    components : ndarray, shape (n_variant_methods, ..., n_freq, n_comp), complex
+    info : mapping or None
+        Per line, what the regularised interface solve kept (``condition``,
+        ``rank``, ``effective_condition``); None without regularisation.
+    """
+    if variant.regularisation is None:
+        return couple_all(problem, blocks, variant.methods(methods), memory_budget_mb), None
+    values, info = regularised_values(problem.assembly, blocks, problem.outputs,
+                                      problem.inputs, **variant.regularisation)
+    rows, cols = problem.component_index()
+    return values[None, ..., rows, cols], info
+
+
+def couple_variants(problem: NoiseProblem, draws: Sequence[np.ndarray], lines: slice,
+                    trials: range, variants: Sequence[Variant], methods: Sequence[str],
+                    memory_budget_mb: float) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Every variant on the same draws.
+
+    Parameters
+    ----------
+    draws : sequence of ndarray, each shape (n_trials, n_freq, n_out_s, n_in_s)
+        Noisy blocks on the whole axis (filters need it whole).
+    lines : slice
+        Lines coupled.
+
+    Returns
+    -------
+    components : ndarray, shape (n_series, n_trials, n_lines, n_comp), complex
+        Series ``(variant, method)`` in variant order.
+    modes : list of ndarray, each shape (n_trials, n_targets)
+        Poles each variant's modal filter kept (see :meth:`Variant.filtered`).
+    """
+    coupled, modes = [], []
+    for variant in variants:
+        blocks, found = variant.filtered(problem.assembly.frfs, draws, trials)
+        coupled.append(couple_variant(problem, [b[:, lines] for b in blocks], variant, methods,
+                                      memory_budget_mb)[0])
+        modes.append(found)
+    return np.concatenate(coupled), modes
+
+
 @dataclass(frozen=True)
 class Chunking:
     """Trials per batch and lines per chunk that keep the arrays within a budget.
@@ -224,7 +287,8 @@ class Chunking:
     Three quarters of the budget hold the per-trial errors of a chunk of lines
     (float32, needed whole for the quantiles), one quarter a batch of trials.
     Every trial draws its noise for the whole axis (so the draws do not depend on
-    the chunking); with more than one chunk the draws are repeated per chunk.
+    the chunking); with more than one chunk the draws, and the filters of the
+    variants, are repeated per chunk.
     """
 
     batch_trials: int
@@ -233,7 +297,7 @@ class Chunking:
     @classmethod
     def within(cls, problem: NoiseProblem, n_methods: int, n_trials: int,
                memory_budget_mb: float, batch_trials: int = 0) -> Chunking:
-        """Chunk sizes for ``n_trials`` trials of ``n_methods`` methods."""
+        """Chunk sizes for ``n_trials`` trials of ``n_methods`` series (variant, method)."""
         n_lines, n_comp = problem.frequency.size, len(problem.components)
         per_line = STORE_DTYPE.itemsize * 2 * n_methods * n_comp * n_trials
         chunk = int(max(1, min(n_lines, 0.75 * memory_budget_mb * 1e6 // per_line)))
@@ -248,8 +312,9 @@ class Chunking:
 def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
                 key: tuple[int, int], n_trials: int, methods: Sequence[str],
                 memory_budget_mb: float, batch_trials: int = 0, progress: bool = False,
-                description: str = "") -> tuple[np.ndarray, ...]:
-    """Couple ``n_trials`` noisy draws by every method and reduce them to statistics.
+                description: str = "", variants: Sequence[Variant] = (Variant(NONE),)
+                ) -> tuple[Any, ...]:
+    """Couple ``n_trials`` noisy draws by every variant and method; reduce to statistics.
 
     Parameters
     ----------
@@ -269,24 +334,34 @@ def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
         Show a tqdm bar (only on a terminal).
     description : str
         Label of the progress bar.
+    variants : sequence of Variant
+        Each filters and couples the same draws; the statistics are stacked over
+        the series ``(v, m) for v in variants for m in v.methods(methods)``.
 
     Returns
     -------
-    median, p95, rms : ndarray, shape (n_methods, n_freq, n_comp)
+    median, p95, rms : ndarray, shape (n_series, n_freq, n_comp)
         Of the pointwise relative error.
-    ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_freq, n_comp)
+    ratio : ndarray, shape (len(BAND_QUANTILES), n_series, n_freq, n_comp)
         Quantiles of ``|H| / |H_exact|``.
-    max_difference : ndarray, shape (n_methods,)
+    max_difference : ndarray, shape (n_series,)
         Largest ``|H_m - H_first| / max_f |H_exact|`` over trials, lines and
-        components (each component scaled by its largest exact magnitude, like
-        ``max_relative_error`` in ``summary.json``).
+        components, ``first`` being the variant's first method (each component
+        scaled by its largest exact magnitude, like ``max_relative_error`` in
+        ``summary.json``).
+    modes : list of ndarray, each shape (n_trials, n_targets)
+        Per variant, the poles its modal filter kept per trial.
     """
-    plan = Chunking.within(problem, len(methods), n_trials, memory_budget_mb, batch_trials)
+    series = [(v, m) for v in variants for m in v.methods(methods)]
+    reference = np.array([next(j for j, (w, _) in enumerate(series) if w is v)
+                          for v, _ in series])
+    plan = Chunking.within(problem, len(series), n_trials, memory_budget_mb, batch_trials)
     exact = problem.exact_components()
-    shape = (len(methods), problem.frequency.size, len(problem.components))
+    shape = (len(series), problem.frequency.size, len(problem.components))
     median, p95, rms = np.empty(shape), np.empty(shape), np.empty(shape)
     ratio = np.empty((len(BAND_QUANTILES),) + shape)
-    difference = np.zeros(len(methods))
+    difference = np.zeros(len(series))
+    modes: list[list[np.ndarray]] = [[] for _ in variants]
     chunks = range(0, problem.frequency.size, plan.chunk_lines)
     bar = tqdm(total=n_trials * len(chunks), desc=description, unit="trial", leave=False,
                disable=not (progress and sys.stderr.isatty()))
@@ -299,19 +374,23 @@ def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
             component_scale = 1.0 / np.abs(exact).max(axis=0)
             for first in range(0, n_trials, plan.batch_trials):
                 trials = range(first, min(first + plan.batch_trials, n_trials))
-                blocks = [b[:, lines] for b in draw_trials(problem, noise, seed, key, trials)]
-                coupled = couple_all(problem, blocks, methods, memory_budget_mb)
-                # axes (method, trial, line, component) -> (method, line, component, trial)
+                coupled, found = couple_variants(
+                    problem, draw_trials(problem, noise, seed, key, trials), lines, trials,
+                    variants, methods, memory_budget_mb)
+                # axes (series, trial, line, component) -> (series, line, component, trial)
                 error[..., first:trials.stop] = np.moveaxis(
                     np.abs(coupled - exact[lines]) * scale, 1, -1)
                 magnitude[..., first:trials.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
-                difference[1:] = np.maximum(difference[1:], np.max(
-                    np.abs(coupled[1:] - coupled[:1]) * component_scale, axis=(1, 2, 3)))
+                difference = np.maximum(difference, np.max(
+                    np.abs(coupled - coupled[reference]) * component_scale, axis=(1, 2, 3)))
+                if start == 0:  # later chunks filter the same draws again
+                    for kept, per_variant in zip(modes, found):
+                        kept.append(per_variant)
                 bar.update(len(trials))
             median[:, lines], p95[:, lines] = np.quantile(error, [0.5, 0.95], axis=-1)
             rms[:, lines] = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
             ratio[:, :, lines] = np.quantile(magnitude, BAND_QUANTILES, axis=-1)
-    return median, p95, rms, ratio, difference
+    return median, p95, rms, ratio, difference, [np.concatenate(m) for m in modes]
 
 
 # ------------------------------------------------------- linear propagation
@@ -348,10 +427,7 @@ def linear_variance(assembly: Assembly, blocks: Sequence[np.ndarray],
     """
     rows, cols = assembly.dofs(outputs, "output"), assembly.dofs(inputs, "input")
     con_rows, con_cols = assembly.constraints("output"), assembly.constraints("input")
-    interface = gather(blocks, con_rows, con_cols)
-    bushing = assembly.bushing_receptance()
-    if bushing is not None:
-        interface[..., np.arange(con_rows.size), np.arange(con_rows.size)] += bushing
+    interface = interface_matrix(assembly, blocks)
     left = np.swapaxes(np.linalg.solve(np.swapaxes(interface, -1, -2),
                                        np.swapaxes(gather(blocks, rows, con_cols), -1, -2)),
                        -1, -2)                                     # Y B^T G^-1
@@ -381,16 +457,99 @@ def linear_rel_std(problem: NoiseProblem, noise: Perturbation) -> np.ndarray | N
     return np.sqrt(total[:, rows, cols]) / np.abs(problem.exact_components())
 
 
+# ------------------------------------------------------------------ variants
+@dataclass(frozen=True)
+class Baseline:
+    """A variant on the clean subsystems: what it changes without any noise.
+
+    Attributes
+    ----------
+    coupled : ndarray, shape (n_freq, n_comp), complex
+        lm-fbs (regularised if the variant is) on the filtered clean blocks, m/N.
+    modes : ndarray of int, shape (n_targets,)
+        Poles the modal filter keeps on each clean target (empty otherwise).
+    interface : mapping of str to ndarray, or None
+        Regularised variants: ``condition``, ``rank`` and ``effective_condition``
+        of the clean interface problem per line, each shape (n_freq,).
+    """
+
+    coupled: np.ndarray
+    modes: np.ndarray
+    interface: Mapping[str, np.ndarray] | None
+
+
+def baseline(problem: NoiseProblem, variant: Variant, memory_budget_mb: float) -> Baseline:
+    """``variant`` on the clean subsystems, coupled by lm-fbs."""
+    blocks, modes = variant.filtered(problem.assembly.frfs, [b[None] for b in problem.blocks],
+                                     None)
+    coupled, info = couple_variant(problem, blocks, variant, ("lm-fbs",), memory_budget_mb)
+    interface = None if info is None else {key: info[key][0] for key in
+                                           ("condition", "rank", "effective_condition")}
+    return Baseline(coupled[0, 0], modes[0], interface)
+
+
+def variant_baselines(problem: NoiseProblem, variants: Sequence[Variant],
+                      memory_budget_mb: float) -> dict[str, Baseline]:
+    """Every variant on the clean subsystems, which also checks its parameter values.
+
+    Raises
+    ------
+    ConfigError
+        Listing every variant whose filter or regularisation refuses its parameters.
+    """
+    found, problems = {}, []
+    for variant in variants:
+        try:
+            found[variant.name] = baseline(problem, variant, memory_budget_mb)
+        except FilterError as err:
+            problems.append(str(err))
+        except DimensionError as err:
+            problems.append(f"{variant.path}.regularisation: {err}")
+    if problems:
+        raise ConfigError("noise.variants: cannot run on the clean subsystems:\n  "
+                          + "\n  ".join(problems))
+    return found
+
+
+def _variant_statistics(case: str, level: float, n_trials: int, variants: Sequence[Variant],
+                        methods: Sequence[str], outcome: tuple[Any, ...],
+                        linear: np.ndarray | None) -> list[LevelStatistics]:
+    """Split the series statistics of :func:`monte_carlo` by variant."""
+    median, p95, rms, ratio, difference, modes = outcome
+    found, start = [], 0
+    for variant, kept in zip(variants, modes):
+        own = variant.methods(methods)
+        part = slice(start, start + len(own))
+        start = part.stop
+        found.append(LevelStatistics(
+            case, level, n_trials, own, median[part], p95[part], rms[part], ratio[:, part],
+            linear if variant.name == NONE else None,
+            {m: float(d) for m, d in zip(own, difference[part]) if m != "lm-fbs"},
+            variant.name, kept))
+    return found
+
+
 # ----------------------------------------------------------------- the study
 @dataclass
 class NoiseStudyResult:
-    """All levels of all cases of a noise study, plus what explains them."""
+    """All levels of all cases of a noise study, plus what explains them.
+
+    ``levels`` hold unfiltered coupling (variant ``none``), ``variants`` every
+    configured variant at every case and level, on the same draws.
+    """
 
     problem: NoiseProblem
     section: NoiseSection
     levels: list[LevelStatistics]
     subsystem_resonances_hz: dict[str, list[float]]
     assembly_resonances_hz: list[float]
+    variants: list[LevelStatistics] = field(default_factory=list)
+    baselines: dict[str, Baseline] = field(default_factory=dict)
+    descriptions: dict[str, str] = field(default_factory=dict)
+
+    def unfiltered(self, stats: LevelStatistics) -> LevelStatistics:
+        """The ``none`` statistics of the case and level of ``stats``."""
+        return next(s for s in self.levels if (s.case, s.level) == (stats.case, stats.level))
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -432,45 +591,49 @@ def run_noise_study(problem: NoiseProblem, section: NoiseSection,
     methods = _ordered_methods(section.methods)
     frfs = problem.assembly.frfs
     interfaces = problem.assembly.pairs
-    levels = []
+    names = [frf.name for frf in frfs]
+    variants = variants_of(section, names)
+    baselines = variant_baselines(problem, variants, section.memory_budget_mb)
+    statistics = []
     for c, case in enumerate(section.cases):
         n_trials = case.trials or section.trials
         for index, level in enumerate(case.levels):
             noise = perturbation(case, level, frfs, interfaces)
-            logger.info("noise case %r, level %g: %d trials x %d methods", case.label, level,
-                        n_trials, len(methods))
-            median, p95, rms, ratio, difference = monte_carlo(
+            logger.info("noise case %r, level %g: %d trials x %d methods x %d variants",
+                        case.label, level, n_trials, len(methods), len(variants))
+            outcome = monte_carlo(
                 problem, noise, seed=section.seed, key=(c, index), n_trials=n_trials,
                 methods=methods, memory_budget_mb=section.memory_budget_mb,
                 batch_trials=section.batch_trials, progress=progress,
-                description=f"{case.label} {level:g}")
-            levels.append(LevelStatistics(
-                case.label, float(level), n_trials, methods, median, p95, rms, ratio,
-                linear_rel_std(problem, noise),
-                {m: float(d) for m, d in zip(methods, difference) if m != "lm-fbs"}))
-    return NoiseStudyResult(problem, section, levels, subsystem_resonances(frfs),
-                            [float(f) for f in natural_frequencies_hz])
+                description=f"{case.label} {level:g}", variants=variants)
+            statistics += _variant_statistics(case.label, float(level), n_trials, variants,
+                                              methods, outcome, linear_rel_std(problem, noise))
+    return NoiseStudyResult(problem, section, [s for s in statistics if s.variant == NONE],
+                            subsystem_resonances(frfs), [float(f) for f in natural_frequencies_hz],
+                            [s for s in statistics if s.variant != NONE], baselines,
+                            {v.name: v.describe(names) for v in variants})
 
 
 def noise_table(result: NoiseStudyResult) -> pd.DataFrame:
     """The ``noise.parquet`` table, columns :data:`NOISE_COLUMNS`.
 
-    One row per (method, noise model, level, component, line);
+    One row per (method, variant, noise model, level, component, line);
     ``linear_rel_error_std`` is the first-order std of the relative error for
-    ``lm-fbs`` with independent-entry noise models, NaN elsewhere.
+    unfiltered ``lm-fbs`` with independent-entry noise models, NaN elsewhere.
     """
     problem = result.problem
     n_lines, n_comp = problem.frequency.size, len(problem.components)
     outputs = np.array([o for o, _ in problem.components], dtype=object)
     inputs = np.array([i for _, i in problem.components], dtype=object)
     tables = []
-    for stats in result.levels:
+    for stats in result.levels + result.variants:
         for m, method in enumerate(stats.methods):
             linear = (stats.linear_rel_error_std if method == "lm-fbs"
                       and stats.linear_rel_error_std is not None
                       else np.full((n_lines, n_comp), np.nan))
             tables.append(pd.DataFrame({
                 "method": method,
+                "variant": stats.variant,
                 "noise_model": stats.case,
                 "level": stats.level,
                 "output": np.tile(outputs, n_lines),
@@ -583,6 +746,8 @@ def check_noise(config: StudyConfig, substructures: Sequence[str], dofs: Sequenc
             problems.append(f"noise.cases[{i}].name: {case.label!r} names two cases; give "
                             "each case its own name")
         _check_case(case, f"noise.cases[{i}]", substructures, problems)
+    problems += check_variants(section, substructures, config.frequency,
+                               section.components or config.report.components)
     return problems
 
 

@@ -36,6 +36,7 @@ from pipeline.models.lumped import LumpedModel
 from pipeline.noise_findings import summary_block
 from pipeline.noise_study import (NoiseStudyResult, check_noise, noise_problem, noise_table,
                                   run_noise_study)
+from pipeline.variant_findings import variant_summary
 
 #: DoFs of each analytic module that carry the dummy mass m_d.
 DUMMY_MASS_DOFS = {
@@ -320,6 +321,8 @@ def summary(result: StudyResult) -> dict[str, Any]:
         }
     if result.noise is not None:
         document["noise"] = summary_block(result.noise)
+        if result.noise.variants:
+            document["noise"]["variants"] = variant_summary(result.noise)
     return document
 
 

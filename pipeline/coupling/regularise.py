@@ -16,6 +16,8 @@ method here is a named, opt-in choice (never a silent fallback):
   ``s_1`` the largest singular value of the line (so ``alpha`` is relative).
 
 All but ``"solve"`` work on the SVD of ``W^(1/2) G``, line by line (batched).
+:func:`regularised_values` is LM-FBS on substructure blocks with the interface
+problem solved by :func:`solve_interface`.
 
 References
 ----------
@@ -27,11 +29,13 @@ SIAM, 1998 (TSVD and Tikhonov filter factors).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Literal
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
 
 import numpy as np
 
+from pipeline.coupling.assembly import Assembly
+from pipeline.coupling.kernels import gather
 from pipeline.errors import DimensionError
 
 Method = Literal["solve", "pinv", "tsvd", "tikhonov"]
@@ -99,6 +103,62 @@ def solve_interface(
     info = {"condition": _ratio(singular), "singular_values": singular, "rank": kept,
             "effective_condition": _effective_condition(singular, factors)}
     return x, info
+
+
+def interface_matrix(assembly: Assembly, blocks: Sequence[np.ndarray]) -> np.ndarray:
+    """``G = B Y B^T + Y_bush`` of every line.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        Labels, interface pairs and bushings.
+    blocks : sequence of ndarray, each shape (..., n_freq, n_out_s, n_in_s)
+        Receptances (m/N) of the substructures, in the order of ``assembly.frfs``.
+
+    Returns
+    -------
+    ndarray, shape (..., n_freq, k, k), complex
+        Interface flexibility in m/N, ``k`` interface pairs.
+    """
+    rows, cols = assembly.constraints("output"), assembly.constraints("input")
+    interface = gather(blocks, rows, cols)
+    bushing = assembly.bushing_receptance()
+    if bushing is not None:
+        interface[..., np.arange(rows.size), np.arange(rows.size)] += bushing
+    return interface
+
+
+def regularised_values(assembly: Assembly, blocks: Sequence[np.ndarray],
+                       outputs: Sequence[str], inputs: Sequence[str], **options: Any
+                       ) -> tuple[np.ndarray, Mapping[str, np.ndarray]]:
+    """LM-FBS ``Y - (Y B^T) x`` with ``G x = B Y`` solved by :func:`solve_interface`.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        Labels, interface pairs and bushings (its FRFs give the labels only).
+    blocks : sequence of ndarray, each shape (..., n_freq, n_out_s, n_in_s)
+        Receptances (m/N) of each substructure; leading batch axes (e.g. Monte
+        Carlo trials) are coupled independently.
+    outputs, inputs : sequence of str
+        Requested DoFs.
+    **options
+        ``method``, ``rank``, ``threshold``, ``alpha``, ``weights`` of
+        :func:`solve_interface`.
+
+    Returns
+    -------
+    values : ndarray, shape (..., n_freq, n_outputs, n_inputs), complex
+        Coupled receptance, m/N.
+    info : mapping
+        :func:`solve_interface`'s ``info``, each entry shape (..., n_freq) (and
+        ``singular_values`` (..., n_freq, k)).
+    """
+    rows, cols = assembly.dofs(outputs, "output"), assembly.dofs(inputs, "input")
+    x, info = solve_interface(interface_matrix(assembly, blocks),
+                              gather(blocks, assembly.constraints("output"), cols), **options)
+    columns = gather(blocks, rows, assembly.constraints("input"))
+    return gather(blocks, rows, cols) - columns @ x, info
 
 
 def _ratio(singular: np.ndarray) -> np.ndarray:

@@ -32,6 +32,11 @@ FILTERS: Mapping[str, Callable[..., FRF]] = MappingProxyType(
 )
 
 
+def filter_parameters(name: str) -> tuple[str, ...]:
+    """Keyword parameters of the filter called ``name`` (a key of :data:`FILTERS`)."""
+    return tuple(p for p in inspect.signature(FILTERS[name]).parameters if p != "frf")
+
+
 def apply_filter(frf: FRF, name: str, parameters: Mapping[str, Any] | None = None) -> FRF:
     """Run the filter called ``name`` on ``frf`` with keyword ``parameters``.
 
@@ -42,14 +47,13 @@ def apply_filter(frf: FRF, name: str, parameters: Mapping[str, Any] | None = Non
     """
     if name not in FILTERS:
         raise FilterError(f"unknown filter {name!r}; choose one of {sorted(FILTERS)}")
-    function = FILTERS[name]
-    known = [p for p in inspect.signature(function).parameters if p != "frf"]
+    known = filter_parameters(name)
     unknown = sorted(set(parameters or {}) - set(known))
     if unknown:
         raise FilterError(f"filter {name!r} has no parameter {unknown}; its parameters are "
-                          f"{known}")
-    return function(frf, **dict(parameters or {}))
+                          f"{list(known)}")
+    return FILTERS[name](frf, **dict(parameters or {}))
 
 
-__all__ = ["FILTERS", "HISTORY_KEY", "apply_filter", "last_record", "modal", "reciprocal",
+__all__ = ["FILTERS", "HISTORY_KEY", "apply_filter", "filter_parameters", "last_record", "modal", "reciprocal",
            "smooth", "svd"]

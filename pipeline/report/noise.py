@@ -9,6 +9,7 @@ from pipeline.noise_findings import (component_summary, amplification, component
 from pipeline.noise_study import NoiseStudyResult
 from pipeline.report import noise_figures
 from pipeline.report.builder import Report
+from pipeline.report.variants import add_variant_section
 
 INTRO = (
     "Noisy copies of the subsystem FRFs are coupled by every method on the same draws and "
@@ -58,6 +59,7 @@ def add_noise_section(report: Report, result: NoiseStudyResult) -> None:
                                         f"amplification, lm-fbs: {case} at {first.level:g}"),
             "RMS relative error / input level per component; dashed: drive-point resonances "
             "of the subsystems, dotted: natural frequencies of the assembly")
+    add_variant_section(report, result)
 
 
 def _results_table(report: Report, result: NoiseStudyResult) -> None:

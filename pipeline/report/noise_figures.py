@@ -138,3 +138,46 @@ def amplification(frequency: np.ndarray, curves: Mapping[str, np.ndarray],
     ax.legend(fontsize=7, ncol=3)
     figure.subplots_adjust(left=0.09, right=0.98, bottom=0.13, top=0.92)
     return figure
+
+
+def variant_comparison(frequency: np.ndarray, exact: np.ndarray,
+                       errors: Mapping[str, np.ndarray], magnitudes: Mapping[str, np.ndarray],
+                       band: tuple[float, float], component: str, title: str) -> Figure:
+    """Every study variant against unfiltered coupling and the exact curve, one component.
+
+    Parameters
+    ----------
+    frequency : ndarray, shape (n_freq,)
+        Hz.
+    exact : ndarray, shape (n_freq,), complex
+        Exact receptance of the component, m/N.
+    errors, magnitudes : mapping of variant name to ndarray, shape (n_freq,)
+        Median over trials of ``|H - H_exact| / |H_exact|`` and of ``|H|`` (m/N);
+        ``none`` (unfiltered) is drawn black.
+    band : (float, float)
+        Comparison band, Hz: shaded on the left, the range of the right panel.
+    component, title : str
+    """
+    figure = Figure(figsize=(9.0, 3.8))
+    left, right = figure.subplots(1, 2)
+    inside = (frequency >= band[0]) & (frequency <= band[1])
+    right.plot(frequency[inside], np.abs(exact[inside]), color="grey", lw=3.0, alpha=0.5,
+               label="exact")
+    for i, name in enumerate(errors):  # none (unfiltered) black and on top
+        style = ({"color": "black", "lw": 1.3, "zorder": 3} if name == "none"
+                 else {"lw": 1.0, "ls": (0, (4, 2)) if i % 2 else "-"})
+        left.plot(frequency, errors[name], label=name, **style)
+        right.plot(frequency[inside], magnitudes[name][inside], label=name, **style)
+    left.axvspan(*band, color="grey", alpha=0.15, lw=0)
+    _log_panel(left, f"median relative error, {component}", "median rel. error")
+    right.set_title(f"median |H|, {component}, {band[0]:g}-{band[1]:g} Hz", fontsize=9)
+    right.set_ylabel("|H| [m/N]", fontsize=8)
+    right.grid(True, alpha=0.3)
+    for ax in (left, right):
+        ax.set_xlabel("frequency [Hz]")
+        ax.tick_params(labelsize=7)
+    left.legend(fontsize=7, ncol=2)
+    right.legend(fontsize=7, ncol=2)
+    figure.suptitle(title, fontsize=10)
+    figure.subplots_adjust(left=0.08, right=0.98, bottom=0.14, top=0.84, wspace=0.25)
+    return figure
