@@ -165,6 +165,36 @@ class NoiseSection:
 
 
 @dataclass(frozen=True)
+class ComputeSection:
+    """``[compute]``: where the tasks of a noise study (and of each sweep point) run."""
+
+    scheduler: str = _doc(
+        "'local' (in-process, Dask not needed), 'tcp://host:port' (a running Dask scheduler) "
+        "or 'local-cluster:N' (start N Dask worker processes for this run); the --scheduler "
+        "option of grcfbs run overrides it", "local")
+    chunk_lines: int = _doc(
+        "frequency lines per task (0 = from noise.memory_budget_mb); results do not depend "
+        "on it, but every line chunk draws its trials' noise again", 0)
+    retries: int = _doc("times Dask reruns a task that raised (a task on a worker that died "
+                        "is rescheduled without counting)", 2)
+    connect_timeout_s: float = _doc("seconds to wait for the scheduler to answer", 10.0)
+    worker_wait_s: float = _doc("seconds the run waits while the cluster has no worker "
+                                "before it fails", 60.0)
+
+
+@dataclass(frozen=True)
+class SweepSection:
+    """``[sweep]``: one study per value of one parameter (optional)."""
+
+    parameter: str = _doc(
+        "the varied config key: a path such as 'study.overrides.K_sf', "
+        "'noise.cases[0].levels[0]' or 'noise.cases[1].test_rig.averages'; short forms: a "
+        "parameter-set name ('K_sf', 'm_d') means study.overrides.<name>, 'noise.level' sets "
+        "the levels of every noise case")
+    values: tuple[float, ...] = _doc("the values, one full study each")
+
+
+@dataclass(frozen=True)
 class StudyConfig:
     """A whole study file."""
 
@@ -175,7 +205,11 @@ class StudyConfig:
     reference: ReferenceSection = _doc("exact references")
     report: ReportSection = _doc("report contents")
     noise: NoiseSection | None = _doc("noise-injection study (optional)", None)
+    compute: ComputeSection = _doc("execution backend of the noise study", ComputeSection())
+    sweep: SweepSection | None = _doc("parameter sweep (optional)", None)
     source: Path = field(default=Path("."), metadata={"internal": True})
+    document: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False,
+                                        metadata={"internal": True})
 
     def resolve(self, path: str) -> Path:
         """A path from the config, relative to the config file's folder."""
@@ -263,16 +297,24 @@ def load_config(path: Path | str) -> StudyConfig:
         raise ConfigError(f"{path}: cannot read the study config: {err.strerror}") from err
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    return config_from_document(document, path)
+
+
+def config_from_document(document: Mapping[str, Any], path: Path) -> StudyConfig:
+    """Validate a parsed TOML document read from ``path``.
+
+    Raises
+    ------
+    ConfigError
+        Every schema problem found, each with its key path.
+    """
     problems: list[str] = []
     config = parse(StudyConfig, document, "", problems)
     if problems:
         raise ConfigError(f"{path}: invalid study config:\n  " + "\n  ".join(problems))
-    return typing.cast(StudyConfig, _with_source(config, path))
-
-
-def _with_source(config: StudyConfig, path: Path) -> StudyConfig:
-    object.__setattr__(config, "source", path.resolve())
-    return config
+    object.__setattr__(config, "source", Path(path).resolve())
+    object.__setattr__(config, "document", document)
+    return typing.cast(StudyConfig, config)
 
 
 def describe(config: StudyConfig) -> Mapping[str, Any]:

@@ -43,6 +43,10 @@ class SingularInterfaceError(PipelineError, ValueError):
     """The interface matrix cannot be solved at some frequency lines."""
 
 
+class ComputeError(PipelineError, RuntimeError):
+    """The compute backend (a Dask scheduler or cluster) cannot run the study's tasks."""
+
+
 class IllConditionedInterfaceWarning(UserWarning):
     """The interface matrix is badly conditioned; results may amplify noise."""
 

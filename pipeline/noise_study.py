@@ -33,16 +33,15 @@ Methods:
 from __future__ import annotations
 
 import logging
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 import scipy.signal
-from tqdm import tqdm
 
 from pipeline.compare import peaks
+from pipeline.compute import Backend, LocalBackend
 from pipeline.config import NoiseCase, NoiseSection, StudyConfig
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.jetmundsen import jetmundsen_values
@@ -232,11 +231,17 @@ class Chunking:
 
     @classmethod
     def within(cls, problem: NoiseProblem, n_methods: int, n_trials: int,
-               memory_budget_mb: float, batch_trials: int = 0) -> Chunking:
-        """Chunk sizes for ``n_trials`` trials of ``n_methods`` methods."""
+               memory_budget_mb: float, batch_trials: int = 0, max_lines: int = 0
+               ) -> Chunking:
+        """Chunk sizes for ``n_trials`` trials of ``n_methods`` methods.
+
+        ``max_lines`` (0: no bound) caps the lines per chunk below what the budget
+        allows, to make more, smaller tasks.
+        """
         n_lines, n_comp = problem.frequency.size, len(problem.components)
         per_line = STORE_DTYPE.itemsize * 2 * n_methods * n_comp * n_trials
-        chunk = int(max(1, min(n_lines, 0.75 * memory_budget_mb * 1e6 // per_line)))
+        chunk = int(max(1, min(n_lines, max_lines or n_lines,
+                               0.75 * memory_budget_mb * 1e6 // per_line)))
         values = sum(block[0].size for block in problem.blocks)
         per_trial = 16 * (2 * n_lines * values + 6 * chunk * n_methods *
                           len(problem.outputs) * len(problem.inputs))
@@ -244,11 +249,159 @@ class Chunking:
                                                0.25 * memory_budget_mb * 1e6 // per_trial)))
         return cls(batch, chunk)
 
+    def line_chunks(self, n_lines: int) -> list[slice]:
+        """Consecutive slices of at most ``chunk_lines`` lines covering ``n_lines``."""
+        return [slice(start, min(start + self.chunk_lines, n_lines))
+                for start in range(0, n_lines, self.chunk_lines)]
+
+
+@dataclass(frozen=True)
+class TrialSet:
+    """The Monte Carlo trials of one noise setting (one case at one level).
+
+    Parameters
+    ----------
+    noise : Perturbation
+    seed : int
+        Root of the seed sequence.
+    key : tuple of int
+        Spawn key prefix of the trials (built by the study, e.g. (case, level)).
+    n_trials : int
+    methods : tuple of str
+        Names from :data:`NOISE_METHODS`; differences are taken to ``methods[0]``.
+    memory_budget_mb : float
+    batch_trials : int
+        Trials per batch; 0 derives it from the budget.
+    """
+
+    noise: Perturbation
+    seed: int
+    key: tuple[int, ...]
+    n_trials: int
+    methods: tuple[str, ...]
+    memory_budget_mb: float
+    batch_trials: int = 0
+
+    def chunking(self, problem: NoiseProblem, max_lines: int = 0) -> Chunking:
+        """The batch and chunk sizes of these trials on ``problem``."""
+        return Chunking.within(problem, len(self.methods), self.n_trials,
+                               self.memory_budget_mb, self.batch_trials, max_lines)
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """Every trial of a :class:`TrialSet` on one chunk of lines: one backend task."""
+
+    trials: TrialSet
+    lines: slice
+    batch_trials: int
+
+
+@dataclass(frozen=True)
+class ChunkStatistics:
+    """Statistics of one :class:`ChunkTask`, arrays of shape (n_methods, n_lines_chunk, n_comp).
+
+    Attributes
+    ----------
+    median, p95, rms : ndarray
+        Of the pointwise relative error over all trials.
+    ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_lines_chunk, n_comp)
+        Quantiles of ``|H| / |H_exact|``.
+    difference : ndarray, shape (n_methods,)
+        Largest ``|H_m - H_first| / max_f |H_exact|`` on the chunk.
+    """
+
+    median: np.ndarray
+    p95: np.ndarray
+    rms: np.ndarray
+    ratio: np.ndarray
+    difference: np.ndarray
+
+
+def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
+    """Couple every trial of ``task`` on its lines and reduce them to statistics.
+
+    Every trial draws its noise for the whole axis and keeps the task's lines, so
+    the statistics of a line do not depend on the chunk it is computed in; the
+    quantiles are taken over the full trial axis, held whole on the chunk.
+    """
+    trials, lines = task.trials, task.lines
+    methods, n_trials = trials.methods, trials.n_trials
+    exact = problem.exact_components()
+    n_lines = lines.stop - lines.start
+    error = np.empty((len(methods), n_lines, len(problem.components), n_trials), STORE_DTYPE)
+    magnitude = np.empty_like(error)
+    scale = 1.0 / np.abs(exact[lines])
+    component_scale = 1.0 / np.abs(exact).max(axis=0)
+    difference = np.zeros(len(methods))
+    for first in range(0, n_trials, task.batch_trials):
+        batch = range(first, min(first + task.batch_trials, n_trials))
+        blocks = [b[:, lines] for b in draw_trials(problem, trials.noise, trials.seed,
+                                                   trials.key, batch)]
+        coupled = couple_all(problem, blocks, methods, trials.memory_budget_mb)
+        # axes (method, trial, line, component) -> (method, line, component, trial)
+        error[..., first:batch.stop] = np.moveaxis(np.abs(coupled - exact[lines]) * scale, 1, -1)
+        magnitude[..., first:batch.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
+        difference[1:] = np.maximum(difference[1:], np.max(
+            np.abs(coupled[1:] - coupled[:1]) * component_scale, axis=(1, 2, 3)))
+    median, p95 = np.quantile(error, [0.5, 0.95], axis=-1)
+    rms = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
+    ratio = np.quantile(magnitude, BAND_QUANTILES, axis=-1)
+    return ChunkStatistics(median, p95, rms, ratio, difference)
+
+
+def chunk_tasks(problem: NoiseProblem, trial_sets: Sequence[TrialSet], max_lines: int = 0
+                ) -> dict[tuple[int, ...], ChunkTask]:
+    """The backend tasks of ``trial_sets``: key ``trial_set.key + (chunk index,)``."""
+    tasks = {}
+    for trials in trial_sets:
+        plan = trials.chunking(problem, max_lines)
+        for index, lines in enumerate(plan.line_chunks(problem.frequency.size)):
+            tasks[trials.key + (index,)] = ChunkTask(trials, lines, plan.batch_trials)
+    return tasks
+
+
+def merge_chunks(problem: NoiseProblem, chunks: Sequence[tuple[slice, ChunkStatistics]]
+                 ) -> tuple[np.ndarray, ...]:
+    """Place the statistics of every line chunk of one trial set on the whole axis.
+
+    Returns
+    -------
+    median, p95, rms : ndarray, shape (n_methods, n_freq, n_comp)
+    ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_freq, n_comp)
+    max_difference : ndarray, shape (n_methods,)
+        The largest difference over the chunks (an exact reduction).
+    """
+    n_methods = chunks[0][1].difference.size
+    shape = (n_methods, problem.frequency.size, len(problem.components))
+    median, p95, rms = np.empty(shape), np.empty(shape), np.empty(shape)
+    ratio = np.empty((len(BAND_QUANTILES),) + shape)
+    for lines, stats in chunks:
+        median[:, lines], p95[:, lines], rms[:, lines] = stats.median, stats.p95, stats.rms
+        ratio[:, :, lines] = stats.ratio
+    difference = np.max([stats.difference for _, stats in chunks], axis=0)
+    return median, p95, rms, ratio, difference
+
+
+def run_trial_sets(problem: NoiseProblem, trial_sets: Sequence[TrialSet], backend: Backend,
+                   *, max_lines: int = 0, description: str = "noise"
+                   ) -> list[tuple[np.ndarray, ...]]:
+    """The statistics of every trial set, as :func:`merge_chunks` returns them.
+
+    The tasks, one per (trial set, line chunk), run on ``backend`` with the
+    problem as the shared object; only their statistics come back.
+    """
+    tasks = chunk_tasks(problem, trial_sets, max_lines)
+    results = backend.map(chunk_statistics, problem, tasks, description=description)
+    return [merge_chunks(problem, [(task.lines, results[key]) for key, task in tasks.items()
+                                   if task.trials is trials])
+            for trials in trial_sets]
+
 
 def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
-                key: tuple[int, int], n_trials: int, methods: Sequence[str],
-                memory_budget_mb: float, batch_trials: int = 0, progress: bool = False,
-                description: str = "") -> tuple[np.ndarray, ...]:
+                key: tuple[int, ...], n_trials: int, methods: Sequence[str],
+                memory_budget_mb: float, batch_trials: int = 0,
+                backend: Backend | None = None) -> tuple[np.ndarray, ...]:
     """Couple ``n_trials`` noisy draws by every method and reduce them to statistics.
 
     Parameters
@@ -257,18 +410,16 @@ def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
     noise : Perturbation
     seed : int
         Root of the seed sequence.
-    key : (case index, level index)
-        Spawn key prefix of the trials.
+    key : tuple of int
+        Spawn key prefix of the trials, e.g. (case index, level index).
     n_trials : int
     methods : sequence of str
         Names from :data:`NOISE_METHODS`; differences are taken to ``methods[0]``.
     memory_budget_mb : float
     batch_trials : int
         Trials per batch; 0 derives it from the budget.
-    progress : bool
-        Show a tqdm bar (only on a terminal).
-    description : str
-        Label of the progress bar.
+    backend : Backend, optional
+        Where the line-chunk tasks run (default: in this process).
 
     Returns
     -------
@@ -281,37 +432,9 @@ def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
         components (each component scaled by its largest exact magnitude, like
         ``max_relative_error`` in ``summary.json``).
     """
-    plan = Chunking.within(problem, len(methods), n_trials, memory_budget_mb, batch_trials)
-    exact = problem.exact_components()
-    shape = (len(methods), problem.frequency.size, len(problem.components))
-    median, p95, rms = np.empty(shape), np.empty(shape), np.empty(shape)
-    ratio = np.empty((len(BAND_QUANTILES),) + shape)
-    difference = np.zeros(len(methods))
-    chunks = range(0, problem.frequency.size, plan.chunk_lines)
-    bar = tqdm(total=n_trials * len(chunks), desc=description, unit="trial", leave=False,
-               disable=not (progress and sys.stderr.isatty()))
-    with bar:
-        for start in chunks:
-            lines = slice(start, min(start + plan.chunk_lines, problem.frequency.size))
-            error = np.empty(shape[:1] + (lines.stop - start, shape[2], n_trials), STORE_DTYPE)
-            magnitude = np.empty_like(error)
-            scale = 1.0 / np.abs(exact[lines])
-            component_scale = 1.0 / np.abs(exact).max(axis=0)
-            for first in range(0, n_trials, plan.batch_trials):
-                trials = range(first, min(first + plan.batch_trials, n_trials))
-                blocks = [b[:, lines] for b in draw_trials(problem, noise, seed, key, trials)]
-                coupled = couple_all(problem, blocks, methods, memory_budget_mb)
-                # axes (method, trial, line, component) -> (method, line, component, trial)
-                error[..., first:trials.stop] = np.moveaxis(
-                    np.abs(coupled - exact[lines]) * scale, 1, -1)
-                magnitude[..., first:trials.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
-                difference[1:] = np.maximum(difference[1:], np.max(
-                    np.abs(coupled[1:] - coupled[:1]) * component_scale, axis=(1, 2, 3)))
-                bar.update(len(trials))
-            median[:, lines], p95[:, lines] = np.quantile(error, [0.5, 0.95], axis=-1)
-            rms[:, lines] = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
-            ratio[:, :, lines] = np.quantile(magnitude, BAND_QUANTILES, axis=-1)
-    return median, p95, rms, ratio, difference
+    trials = TrialSet(noise, seed, tuple(key), n_trials, tuple(methods), memory_budget_mb,
+                      batch_trials)
+    return run_trial_sets(problem, [trials], backend or LocalBackend())[0]
 
 
 # ------------------------------------------------------- linear propagation
@@ -415,8 +538,8 @@ def subsystem_resonances(frfs: Sequence[FRF]) -> dict[str, list[float]]:
 
 
 def run_noise_study(problem: NoiseProblem, section: NoiseSection,
-                    natural_frequencies_hz: Sequence[float], *,
-                    progress: bool = True) -> NoiseStudyResult:
+                    natural_frequencies_hz: Sequence[float], *, backend: Backend | None = None,
+                    chunk_lines: int = 0) -> NoiseStudyResult:
     """Run every case and level of ``section`` on ``problem``.
 
     Parameters
@@ -426,28 +549,33 @@ def run_noise_study(problem: NoiseProblem, section: NoiseSection,
         The validated ``[noise]`` config.
     natural_frequencies_hz : sequence of float
         Undamped natural frequencies of the assembly (for the amplification table).
-    progress : bool
-        Show tqdm bars on a terminal.
+    backend : Backend, optional
+        Where the tasks run, one per (case, level, line chunk) (default: in this
+        process, without a progress bar).
+    chunk_lines : int
+        Most lines per task (``compute.chunk_lines``; 0: from the memory budget).
     """
     methods = _ordered_methods(section.methods)
     frfs = problem.assembly.frfs
     interfaces = problem.assembly.pairs
-    levels = []
+    settings, trial_sets = [], []
     for c, case in enumerate(section.cases):
         n_trials = case.trials or section.trials
         for index, level in enumerate(case.levels):
             noise = perturbation(case, level, frfs, interfaces)
             logger.info("noise case %r, level %g: %d trials x %d methods", case.label, level,
                         n_trials, len(methods))
-            median, p95, rms, ratio, difference = monte_carlo(
-                problem, noise, seed=section.seed, key=(c, index), n_trials=n_trials,
-                methods=methods, memory_budget_mb=section.memory_budget_mb,
-                batch_trials=section.batch_trials, progress=progress,
-                description=f"{case.label} {level:g}")
-            levels.append(LevelStatistics(
-                case.label, float(level), n_trials, methods, median, p95, rms, ratio,
-                linear_rel_std(problem, noise),
-                {m: float(d) for m, d in zip(methods, difference) if m != "lm-fbs"}))
+            settings.append((case.label, float(level)))
+            trial_sets.append(TrialSet(noise, section.seed, (c, index), n_trials, methods,
+                                       section.memory_budget_mb, section.batch_trials))
+    statistics = run_trial_sets(problem, trial_sets, backend or LocalBackend(),
+                                max_lines=chunk_lines)
+    levels = [LevelStatistics(label, level, trials.n_trials, methods, median, p95, rms, ratio,
+                              linear_rel_std(problem, trials.noise),
+                              {m: float(d) for m, d in zip(methods, difference)
+                               if m != "lm-fbs"})
+              for (label, level), trials, (median, p95, rms, ratio, difference)
+              in zip(settings, trial_sets, statistics)]
     return NoiseStudyResult(problem, section, levels, subsystem_resonances(frfs),
                             [float(f) for f in natural_frequencies_hz])
 

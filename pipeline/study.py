@@ -24,6 +24,7 @@ import pandas as pd
 
 from pipeline import reference
 from pipeline.compare import peaks, relative_error
+from pipeline.compute import Backend, check_compute
 from pipeline.config import StudyConfig, describe
 from pipeline.coupling import Bushing, couple, decouple, point_masses
 from pipeline.coupling.assembly import Assembly
@@ -46,6 +47,10 @@ DUMMY_MASS_DOFS = {
 OUTPUT_FILES = ("report.html", "frf.parquet", "summary.json")
 #: Written beside OUTPUT_FILES when the study has a [noise] section.
 NOISE_FILE = "noise.parquet"
+#: A sweep writes report.html, summary.json and these (see docs/distributed.md).
+SWEEP_FILE, SWEEP_NOISE_FILE = "sweep.parquet", "sweep_noise.parquet"
+#: Every file a run of any kind writes.
+RUN_FILES = (*OUTPUT_FILES, NOISE_FILE, SWEEP_FILE, SWEEP_NOISE_FILE)
 
 
 @dataclass(frozen=True)
@@ -194,6 +199,7 @@ def prepare(config: StudyConfig) -> Plan:
                         f"got {config.reference.modal_modes}")
     problems += check_noise(config, [s.name for s in config.substructures], truth.dofs,
                             parameters.m_d)
+    problems += check_compute(config.compute)
     if problems:
         raise ConfigError(f"{config.source}: invalid study:\n  " + "\n  ".join(problems))
     dummy = tuple(s.rename.get(dof, dof) for s in config.substructures
@@ -214,8 +220,11 @@ def _remove_dummy_mass(frf: FRF, plan: Plan) -> FRF:
     return decouple(frf, masses, [(s, f"dummy@{s}") for s in sites])
 
 
-def run(plan: Plan) -> StudyResult:
-    """Compute every coupled and reference FRF and their errors against ``direct``."""
+def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
+    """Compute every coupled and reference FRF and their errors against ``direct``.
+
+    The noise study's tasks run on ``backend`` (default: in this process).
+    """
     config, frequency, timings = plan.config, plan.frequency, {}
     dofs = plan.truth.dofs
     with _timed(timings, "build"):
@@ -251,7 +260,8 @@ def run(plan: Plan) -> StudyResult:
         with _timed(timings, "noise"):
             assembly = Assembly.of(frfs, config.coupling.interfaces, compliance or None)
             problem = noise_problem(assembly, exact, config.noise, config.report.components)
-            noise = run_noise_study(problem, config.noise, modes.undamped_hz)
+            noise = run_noise_study(problem, config.noise, modes.undamped_hz, backend=backend,
+                                    chunk_lines=config.compute.chunk_lines)
     return StudyResult(plan, coupled, references, errors, modes, dummy_error, timings, noise)
 
 
@@ -324,32 +334,37 @@ def summary(result: StudyResult) -> dict[str, Any]:
 
 
 def existing_outputs(out_dir: Path) -> list[Path]:
-    """Output files of a previous run in ``out_dir``."""
-    return [Path(out_dir) / name for name in (*OUTPUT_FILES, NOISE_FILE)
-            if (Path(out_dir) / name).exists()]
+    """Output files of a previous run (of any kind) in ``out_dir``."""
+    return [Path(out_dir) / name for name in RUN_FILES if (Path(out_dir) / name).exists()]
 
 
-def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False
-                  ) -> list[Path]:
-    """Write report, Parquet table and summary into ``out_dir``, all or nothing.
+def refuse_existing(out_dir: Path, overwrite: bool) -> None:
+    """Raise unless ``out_dir`` holds no previous run or ``overwrite`` is set.
 
-    Every file is rendered before any is moved into place, so a failure leaves
-    the folder as it was.
+    Raises
+    ------
+    ConfigError
+        Naming the files found and the fix.
     """
-    from pipeline.report.validation import build_report  # matplotlib only when writing
+    found = existing_outputs(out_dir)
+    if found and not overwrite:
+        raise ConfigError(f"{out_dir} already holds {[p.name for p in found]}; pass "
+                          "--overwrite (overwrite=True) or choose another --out")
 
+
+def write_run(out_dir: Path, report_html: bytes, tables: Mapping[str, pd.DataFrame],
+              document: dict[str, Any], timings: dict[str, float], *,
+              overwrite: bool = False) -> list[Path]:
+    """Write a run's report, Parquet tables and summary into ``out_dir``, all or nothing.
+
+    Every file is staged before any is moved into place, so a failure leaves the
+    folder as it was.  Files of :data:`RUN_FILES` that this run does not write (a
+    previous run's noise or sweep tables) are removed: they would be stale.
+    ``document["timings_s"]`` is set from ``timings`` last, to include the writing.
+    """
     out_dir = Path(out_dir)
-    if not overwrite and existing_outputs(out_dir):
-        raise ConfigError(f"{out_dir} already holds {[p.name for p in existing_outputs(out_dir)]}"
-                          "; pass --overwrite (overwrite=True) or choose another --out")
-    timings = result.timings
-    with _timed(timings, "report"):
-        report_html = build_report(result).render().encode("utf-8")
-    tables = {"frf.parquet": frf_table(result)}
-    if result.noise is not None:
-        tables[NOISE_FILE] = noise_table(result.noise)
-    document = summary(result)
-    written = [*OUTPUT_FILES, *(name for name in tables if name not in OUTPUT_FILES)]
+    refuse_existing(out_dir, overwrite)
+    written = ["report.html", *tables, "summary.json"]
     with _timed(timings, "write"):
         out_dir.mkdir(parents=True, exist_ok=True)
         staged = out_dir / ".staging"
@@ -364,10 +379,25 @@ def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False
                                json.dumps(document, indent=2).encode("utf-8"))
             for name in written:
                 (staged / name).replace(out_dir / name)
-            if result.noise is None:  # a previous noise run's table would be stale
-                (out_dir / NOISE_FILE).unlink(missing_ok=True)
+            for stale in set(RUN_FILES) - set(written):
+                (out_dir / stale).unlink(missing_ok=True)
         finally:
             for leftover in staged.iterdir():
                 leftover.unlink()
             staged.rmdir()
     return [out_dir / name for name in written]
+
+
+def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False
+                  ) -> list[Path]:
+    """Write report, Parquet tables and summary of a study into ``out_dir``, all or nothing."""
+    from pipeline.report.validation import build_report  # matplotlib only when writing
+
+    refuse_existing(out_dir, overwrite)
+    with _timed(result.timings, "report"):
+        report_html = build_report(result).render().encode("utf-8")
+    tables = {"frf.parquet": frf_table(result)}
+    if result.noise is not None:
+        tables[NOISE_FILE] = noise_table(result.noise)
+    return write_run(out_dir, report_html, tables, summary(result), result.timings,
+                     overwrite=overwrite)

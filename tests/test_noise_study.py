@@ -23,7 +23,7 @@ def paper_study():
     problem = half_car_problem(np.linspace(0.05, 30.0, 600), PAPER_COMPONENTS)
     section = NoiseSection(seed=1, trials=300, cases=(
         NoiseCase(models=("proportional",), levels=(0.01, 0.05)),))
-    return run_noise_study(problem, section, [0.999, 1.6, 9.208, 9.317], progress=False)
+    return run_noise_study(problem, section, [0.999, 1.6, 9.208, 9.317])
 
 
 def _resonance(stiffness: float, mass: float) -> float:
@@ -113,10 +113,10 @@ def test_same_seed_different_batch_sizes_give_identical_tables(tmp_path):
     problem = half_car_problem(np.linspace(0.05, 30.0, 120), PAPER_COMPONENTS)
     tables = []
     for changes in ({"batch_trials": 1}, {"batch_trials": 5}, {"memory_budget_mb": 0.05}, {}):
-        result = run_noise_study(problem, _small_section(**changes), [1.0], progress=False)
+        result = run_noise_study(problem, _small_section(**changes), [1.0])
         path = tmp_path / f"noise-{len(tables)}.parquet"
         noise_table(result).to_parquet(path, index=False)
         tables.append(path.read_bytes())
     assert all(table == tables[0] for table in tables[1:])
-    other = run_noise_study(problem, _small_section(seed=43), [1.0], progress=False)
+    other = run_noise_study(problem, _small_section(seed=43), [1.0])
     assert not noise_table(other).equals(noise_table(result))
