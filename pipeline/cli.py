@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 import warnings
@@ -10,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from pipeline import __version__
+from pipeline.config import StudyConfig
 from pipeline.errors import PipelineError
 from pipeline.resources import data_path
 
@@ -21,23 +23,42 @@ def default_config() -> Path:
     return data_path("half_car.toml")
 
 
-def _run(args: argparse.Namespace) -> int:
-    from pipeline.config import load_config
-    from pipeline.study import existing_outputs, prepare, run, write_outputs
+def _with_scheduler(config: StudyConfig, scheduler: str | None) -> StudyConfig:
+    """``config`` with ``compute.scheduler`` replaced by the --scheduler option."""
+    if scheduler is None:
+        return config
+    from pipeline.compute import SchedulerSpec
 
-    config = load_config(args.config or default_config())
+    try:
+        SchedulerSpec.parse(scheduler)
+    except ValueError as err:
+        raise PipelineError(f"--scheduler: {err}") from err
+    return dataclasses.replace(config,
+                               compute=dataclasses.replace(config.compute, scheduler=scheduler))
+
+
+def _run(args: argparse.Namespace) -> int:
+    from pipeline import study, sweep
+    from pipeline.compute import open_backend
+    from pipeline.config import load_config
+
+    config = _with_scheduler(load_config(args.config or default_config()), args.scheduler)
+    is_sweep = config.sweep is not None
+    prepare, run, write = ((sweep.prepare_sweep, sweep.run_sweep, sweep.write_sweep_outputs)
+                           if is_sweep else (study.prepare, study.run, study.write_outputs))
     plan = prepare(config)
     out_dir = Path(args.out) if args.out else Path("reports") / config.study.name
-    if existing_outputs(out_dir) and not args.overwrite:
-        raise PipelineError(f"{out_dir} already holds a run; pass --overwrite or choose "
-                            "another --out")
-    logging.info("running study %r (%s)", config.study.name, config.source)
-    result = run(plan)
-    written = write_outputs(result, out_dir, overwrite=args.overwrite)
-    for path in written:
+    study.refuse_existing(out_dir, args.overwrite)
+    logging.info("running study %r (%s) on %s", config.study.name, config.source,
+                 config.compute.scheduler)
+    with open_backend(config.compute, progress=True) as backend:
+        result = run(plan, backend=backend)
+    for path in write(result, out_dir, overwrite=args.overwrite):
         print(path)
-    worst = {name: f"{err.max():.2e}" for name, err in result.errors.items()}
-    print(f"max relative error vs direct: {worst}")
+    points = result.points if is_sweep else [result]
+    for point in points:
+        worst = {name: f"{err.max():.2e}" for name, err in point.errors.items()}
+        print(f"max relative error vs direct: {worst}")
     return EXIT_OK
 
 
@@ -135,9 +156,18 @@ def build_parser() -> argparse.ArgumentParser:
     run_parser.add_argument("--out", help="output folder (default: reports/<study name>/)")
     run_parser.add_argument("--overwrite", action="store_true",
                             help="replace the outputs of a previous run in the folder")
+    run_parser.add_argument("--scheduler", help="where the noise-study tasks run: 'local' "
+                            "(in-process, the default), 'tcp://host:port' (a running Dask "
+                            "scheduler) or 'local-cluster:N' (N Dask workers for this run); "
+                            "overrides compute.scheduler")
     run_parser.set_defaults(handler=_run)
     _add_file_commands(commands)
     return parser
+
+
+def _quiet_dask(record: logging.LogRecord) -> bool:
+    """Keep Dask's log records of level WARNING and above only."""
+    return not record.name.startswith(("distributed", "dask")) or record.levelno >= logging.WARNING
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -145,6 +175,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    for handler in logging.getLogger().handlers:  # -v is for the pipeline, not Dask's chatter
+        if _quiet_dask not in handler.filters:
+            handler.addFilter(_quiet_dask)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

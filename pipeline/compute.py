@@ -45,6 +45,8 @@ logger = logging.getLogger(__name__)
 
 #: Seconds between checks of the cluster while tasks run.
 POLL_S = 1.0
+#: Times the shared data is scattered again after a worker died with its last copy.
+MAX_RESCATTERS = 3
 _LOCAL_CLUSTER = re.compile(r"local-cluster:(\d+)")
 _ADDRESS = re.compile(r"(tcp|tls)://[^\s:/]+:\d+")
 SCHEDULER_FORMS = "'local', 'tcp://host:port' or 'local-cluster:N' (N >= 1 workers)"
@@ -227,39 +229,75 @@ class DaskBackend(Backend):
     def map(self, function: Callable[[Any, Any], Any], shared: Any,
             tasks: Mapping[tuple[Hashable, ...], Any], *, description: str = ""
             ) -> dict[tuple[Hashable, ...], Any]:
+        results: dict[tuple[Hashable, ...], Any] = {}
+        with _bar(len(tasks), description, self.progress) as bar:
+            for attempt in range(1 + MAX_RESCATTERS):
+                remaining = {key: task for key, task in tasks.items() if key not in results}
+                if not remaining:
+                    break
+                if attempt:
+                    logger.warning("the shared data was lost with a Dask worker; scattering it "
+                                   "again for the %d unfinished tasks", len(remaining))
+                self._round(function, shared, remaining, results, bar)
+        if len(results) < len(tasks):
+            raise ComputeError(
+                f"the Dask cluster at {self.name} lost the scattered subsystem FRFs "
+                f"{1 + MAX_RESCATTERS} times (workers died); check the workers' logs and "
+                "memory, or run with --scheduler local")
+        return {key: results[key] for key in tasks}
+
+    def _round(self, function: Callable[[Any, Any], Any], shared: Any,
+               tasks: Mapping[tuple[Hashable, ...], Any],
+               results: dict[tuple[Hashable, ...], Any], bar: tqdm) -> None:
+        """Scatter ``shared``, submit ``tasks`` and collect each result as it finishes.
+
+        Returns when every task finished or was cancelled because the scattered
+        data was lost with a worker (the unfinished ones are then missing from
+        ``results``).
+        """
         client = self._client
         handle = client.scatter(shared, broadcast=True, hash=False)
         prefix = f"grcfbs-{uuid.uuid4().hex[:12]}"
-        futures = {key: client.submit(function, handle, task, key=(prefix, *key),
-                                      retries=self.section.retries, pure=False)
+        futures = {client.submit(function, handle, task, key=(prefix, *key),
+                                 retries=self.section.retries, pure=False): key
                    for key, task in tasks.items()}
-        try:
-            self._wait(list(futures.values()), description)
-            return dict(zip(futures, client.gather(list(futures.values()))))
-        finally:
-            client.cancel([*futures.values(), handle])
-
-    def _wait(self, futures: list[Any], description: str) -> None:
-        """Wait for every future, with a progress bar; fail on a task error or no workers."""
         pending, idle_since = set(futures), None
-        with _bar(len(futures), description, self.progress) as bar:
+        try:
             while pending:
-                done, pending = self._distributed.wait(pending, timeout=POLL_S,
-                                                       return_when="FIRST_COMPLETED")
+                done = self._finished(pending)
+                pending -= done
+                finished = [f for f in done if f.status == "finished"]
+                results.update(zip([futures[f] for f in finished], client.gather(finished)))
+                bar.update(len(finished))
                 for future in done:
                     if future.status == "error":
                         self._raise_task_error(future)
-                bar.update(len(done))
-                if pending and not self._client.nthreads():
-                    idle_since = idle_since or time.monotonic()
-                    if time.monotonic() - idle_since > self.section.worker_wait_s:
-                        raise ComputeError(
-                            f"the Dask cluster at {self.name} has had no worker for "
-                            f"{self.section.worker_wait_s:g} s with {len(pending)} tasks "
-                            "left; start workers with `dask worker ADDRESS` (they need the "
-                            "pipeline importable), or raise compute.worker_wait_s")
-                else:
-                    idle_since = None
+                idle_since = self._check_workers(len(pending), idle_since)
+        finally:
+            client.cancel([*futures, handle])
+
+    def _finished(self, pending: set[Any]) -> set[Any]:
+        """The futures of ``pending`` that are done (or cancelled) within :data:`POLL_S`."""
+        try:
+            self._distributed.wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # nothing finished within POLL_S
+            return set()
+        except self._distributed.client.FuturesCancelledError:
+            pass  # their scattered data was lost with a worker: resubmitted by map()
+        return {future for future in pending if future.status != "pending"}
+
+    def _check_workers(self, n_pending: int, idle_since: float | None) -> float | None:
+        """When the cluster has no worker: since when; fail after ``worker_wait_s``."""
+        if not n_pending or self._client.nthreads():
+            return None
+        idle_since = idle_since or time.monotonic()
+        if time.monotonic() - idle_since > self.section.worker_wait_s:
+            raise ComputeError(
+                f"the Dask cluster at {self.name} has had no worker for "
+                f"{self.section.worker_wait_s:g} s with {n_pending} tasks left; start workers "
+                "with `dask worker ADDRESS` (they need the pipeline importable), or raise "
+                "compute.worker_wait_s")
+        return idle_since
 
     def _raise_task_error(self, future: Any) -> None:
         error = future.exception()

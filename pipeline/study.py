@@ -176,12 +176,25 @@ def prepare(config: StudyConfig) -> Plan:
         Listing every problem: parameter set, DoF labels, interfaces, axis.
     """
     problems: list[str] = []
+    plan = check_study(config, problems)
+    if problems or plan is None:
+        raise ConfigError(f"{config.source}: invalid study:\n  " + "\n  ".join(problems))
+    return plan
+
+
+def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
+    """The plan of a parsed config, appending every problem found to ``problems``.
+
+    Returns None when the plan cannot be built (the problems say why).
+    """
+    before = len(problems)
     parameters_path = parameter_file(config)
     try:
         parameters = HalfCarParameters.from_toml(parameters_path,
                                                  overrides=config.study.overrides)
     except ConfigError as err:
-        raise ConfigError(f"{config.source}: study.parameters: {err}") from err
+        problems.append(f"study.parameters: {err}")
+        return None
     sources_ok = _check_sources(config, problems)
     models: list[LumpedModel | MeasuredSubstructure | None] = [
         _build_model(s.model, parameters, s.rename, s.name, problems) if s.model else None
@@ -200,8 +213,8 @@ def prepare(config: StudyConfig) -> Plan:
     problems += check_noise(config, [s.name for s in config.substructures], truth.dofs,
                             parameters.m_d)
     problems += check_compute(config.compute)
-    if problems:
-        raise ConfigError(f"{config.source}: invalid study:\n  " + "\n  ".join(problems))
+    if len(problems) > before:
+        return None
     dummy = tuple(s.rename.get(dof, dof) for s in config.substructures
                   for dof in DUMMY_MASS_DOFS.get(s.model, ()))
     files = tuple(m.source for m in built if isinstance(m, MeasuredSubstructure))

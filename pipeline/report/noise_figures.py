@@ -16,7 +16,7 @@ NOISE_COLOURS = {"lm-fbs": STYLES["lm-fbs"]["color"], "jetmundsen": STYLES["jetm
                  "jetmundsen-measured": "#17becf", "primal": "#9467bd"}
 
 
-def _grid(n_panels: int, height: float = 2.0) -> tuple[Figure, list[Axes]]:
+def panel_grid(n_panels: int, height: float = 2.0) -> tuple[Figure, list[Axes]]:
     """A two-column grid of panels with fixed margins (no tight layout: it is slow)."""
     columns = 2 if n_panels > 1 else 1
     rows = int(np.ceil(n_panels / columns))
@@ -29,7 +29,7 @@ def _grid(n_panels: int, height: float = 2.0) -> tuple[Figure, list[Axes]]:
     return figure, list(axes[:n_panels])
 
 
-def _log_panel(ax: Axes, title: str, ylabel: str) -> None:
+def log_panel(ax: Axes, title: str, ylabel: str) -> None:
     """Sparse decade ticks and a major grid: minor log ticks dominate render time."""
     ax.set_yscale("log")
     ax.yaxis.set_major_locator(LogLocator(numticks=5))
@@ -59,7 +59,7 @@ def percentile_bands(frequency: np.ndarray, exact: np.ndarray, bands: np.ndarray
     xlim : (float, float), optional
         Frequency range shown, Hz (the bands are narrow where nothing is amplified).
     """
-    figure, axes = _grid(len(titles))
+    figure, axes = panel_grid(len(titles))
     magnitude = np.abs(exact)
     for c, (ax, name) in enumerate(zip(axes, titles)):
         ax.plot(frequency, magnitude[:, c], color="black", lw=1.6, label="exact")
@@ -70,7 +70,7 @@ def percentile_bands(frequency: np.ndarray, exact: np.ndarray, bands: np.ndarray
                             lw=0, label=f"{method} 5-95 %")
             ax.plot(frequency, bands[1, m, :, c] * magnitude[:, c], color=colour, lw=0.8,
                         ls=(0, (4, 2)) if m else "-")
-        _log_panel(ax, name, "|H| [m/N]")
+        log_panel(ax, name, "|H| [m/N]")
         if xlim is not None:
             ax.set_xlim(*xlim)
     axes[0].legend(fontsize=7, ncol=2)
@@ -92,7 +92,7 @@ def error_versus_frequency(frequency: np.ndarray, rms: np.ndarray, methods: Sequ
     linear : ndarray, shape (n_freq, n_comp), optional
         First-order std of the same quantity for lm-fbs (drawn dashed black).
     """
-    figure, axes = _grid(len(titles))
+    figure, axes = panel_grid(len(titles))
     for c, (ax, name) in enumerate(zip(axes, titles)):
         for m, method in enumerate(methods):
             ax.plot(frequency, rms[m, :, c], color=NOISE_COLOURS.get(method), lw=1.0,
@@ -100,7 +100,7 @@ def error_versus_frequency(frequency: np.ndarray, rms: np.ndarray, methods: Sequ
         if linear is not None:
             ax.plot(frequency, linear[:, c], color="black", lw=0.9, ls=(0, (1, 1)),
                         label="linear (lm-fbs)")
-        _log_panel(ax, name, "RMS rel. error")
+        log_panel(ax, name, "RMS rel. error")
     axes[0].legend(fontsize=7, ncol=2)
     for ax in axes[-2:]:
         ax.set_xlabel("frequency [Hz]")
@@ -133,7 +133,7 @@ def amplification(frequency: np.ndarray, curves: Mapping[str, np.ndarray],
     for i, f in enumerate(assembly_frequencies):
         ax.axvline(f, color="grey", ls=":", lw=1.0,
                    label="assembly natural frequencies" if i == 0 else None)
-    _log_panel(ax, title, "amplification [-]")
+    log_panel(ax, title, "amplification [-]")
     ax.set_xlabel("frequency [Hz]")
     ax.legend(fontsize=7, ncol=3)
     figure.subplots_adjust(left=0.09, right=0.98, bottom=0.13, top=0.92)

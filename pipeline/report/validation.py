@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 
 import numpy as np
 
-from pipeline.config import describe
+from pipeline.config import StudyConfig, describe
 from pipeline.report.builder import Report
 from pipeline.report.figures import error_versus_frequency, frf_overlay
 from pipeline.report.noise import add_noise_section
@@ -32,7 +33,7 @@ def build_report(result: StudyResult) -> Report:
     _errors(report, result)
     if result.noise is not None:
         add_noise_section(report, result.noise)
-    _provenance(report, result)
+    add_provenance(report, result.timings, config)
     return report
 
 
@@ -93,11 +94,11 @@ def _errors(report: Report, result: StudyResult) -> None:
                     "suspension top, removed by decoupling point masses")
 
 
-def _provenance(report: Report, result: StudyResult) -> None:
+def add_provenance(report: Report, timings: Mapping[str, float], config: StudyConfig) -> None:
+    """The Provenance section: wall time per stage, package versions, the config echo."""
     report.section("Provenance")
-    report.add_table(["stage", "seconds"],
-                     [(stage, float(t)) for stage, t in result.timings.items()],
+    report.add_table(["stage", "seconds"], [(stage, float(t)) for stage, t in timings.items()],
                      caption="wall time per stage")
     report.add_table(["package", "version"], list(versions().items()))
-    report.add_text(f"config: {result.plan.config.source}")
-    report.add_code(json.dumps(describe(result.plan.config), indent=2))
+    report.add_text(f"config: {config.source}")
+    report.add_code(json.dumps(describe(config), indent=2))

@@ -1,0 +1,64 @@
+"""The sweep report: how the study's numbers change with the swept parameter."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.noise_findings import component_name
+from pipeline.report.builder import Report
+from pipeline.report.sweep_figures import sweep_panels
+from pipeline.report.validation import add_provenance
+from pipeline.sweep import SweepResult, sweep_table
+
+
+def build_sweep_report(result: SweepResult) -> Report:
+    """Assemble the HTML report of a finished sweep."""
+    plan = result.plan
+    config = plan.config
+    values = np.asarray(plan.values, dtype=float)
+    report = Report(config.study.title or config.study.name,
+                    f"study '{config.study.name}': sweep of {plan.parameter} over "
+                    f"{values.size} values, {values.min():g} to {values.max():g}")
+    report.section("Sweep")
+    report.add_text(f"Each value of {plan.parameter} is a full study (same config, that one "
+                    "key changed). The table holds sweep.parquet; sweep_noise.parquet (with a "
+                    "noise study) holds every point's noise table.")
+    table = sweep_table(result)
+    report.add_table(list(table.columns), list(table.itertuples(index=False, name=None)),
+                     caption="one row per sweep point and method")
+    errors = table.pivot(index="sweep_value", columns="method", values="max_relative_error")
+    report.add_figure(
+        sweep_panels(values, {"max relative error against direct":
+                              {m: errors.loc[values, m].to_numpy() for m in errors.columns}},
+                     plan.parameter, "relative error [-]"),
+        "largest relative error of each method against the direct solution, per point")
+    modes = table.drop_duplicates("sweep_value").filter(like="natural_frequency_")
+    report.add_figure(
+        sweep_panels(values, {"natural frequencies of the assembly":
+                              {f"mode {k + 1}": modes[column].to_numpy()
+                               for k, column in enumerate(modes.columns)}},
+                     plan.parameter, "frequency [Hz]", log_y=False),
+        "undamped natural frequencies of the directly assembled model, per point")
+    if result.points[0].noise is not None:
+        _noise_figure(report, result, values)
+    add_provenance(report, result.timings, config)
+    return report
+
+
+def _noise_figure(report: Report, result: SweepResult, values: np.ndarray) -> None:
+    """Largest lm-fbs RMS error per component, one panel per (case, level) position."""
+    first = result.points[0].noise
+    lm = first.methods.index("lm-fbs")
+    names = [component_name(*c) for c in first.problem.components]
+    panels = {}
+    for position, stats in enumerate(first.levels):
+        levels = {point.noise.levels[position].level for point in result.points}
+        title = f"{stats.case} at {stats.level:g}" if len(levels) == 1 else \
+            f"{stats.case}, swept level"
+        peak = np.array([point.noise.levels[position].rel_error_rms[lm].max(axis=0)
+                         for point in result.points])                    # (point, comp)
+        panels[title] = dict(zip(names, peak.T))
+    report.add_figure(
+        sweep_panels(values, panels, result.plan.parameter, "RMS rel. error"),
+        "largest RMS relative error over the lines, lm-fbs, per component, noise case and "
+        "level")

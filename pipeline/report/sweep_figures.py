@@ -1,0 +1,45 @@
+"""Figures of the sweep report (matplotlib, no pyplot state)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from pipeline.report.figures import STYLES
+from pipeline.report.noise_figures import log_panel, panel_grid
+
+
+def sweep_panels(values: np.ndarray, panels: Mapping[str, Mapping[str, np.ndarray]],
+                 xlabel: str, ylabel: str, *, log_y: bool = True) -> Figure:
+    """One panel per title, one curve per label, against the sweep values.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n_points,)
+        The sweep values (x axis); a log axis when they are positive and span a
+        decade or more.
+    panels : mapping of panel title to mapping of curve label to ndarray, shape (n_points,)
+    xlabel, ylabel : str
+    log_y : bool
+        Logarithmic y axis.
+    """
+    figure, axes = panel_grid(len(panels), height=2.4)
+    log_x = bool(np.all(values > 0) and values.max() >= 10 * values.min())
+    for ax, (title, curves) in zip(axes, panels.items()):
+        for label, curve in curves.items():
+            style = {k: v for k, v in STYLES.get(label, {}).items() if k != "lw"}
+            ax.plot(values, curve, marker="o", ms=3, lw=1.2, label=label, **style)
+        if log_y:
+            log_panel(ax, title, ylabel)
+        else:
+            ax.grid(True, alpha=0.3)
+            ax.set_title(title, fontsize=9)
+            ax.set_ylabel(ylabel, fontsize=8)
+            ax.tick_params(labelsize=7)
+        if log_x:
+            ax.set_xscale("log")
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.legend(fontsize=7, ncol=2)
+    return figure

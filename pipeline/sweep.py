@@ -1,0 +1,317 @@
+"""Parameter sweeps: one full study per value of one config parameter.
+
+A ``[sweep]`` section names a config key (``parameter``) and a list of
+``values``.  Each value gives a *point*: the study file with that key set to the
+value (and without the ``[sweep]`` section), validated as a whole like any
+study.  Every point runs the whole study (couple, references, compare, noise)
+through the same backend, one after the other; its noise tasks run in parallel
+on a Dask backend.
+
+Parameter paths address the TOML document: dotted keys with ``[i]`` indices, e.g.
+``study.overrides.K_sf``, ``noise.cases[0].levels[0]``,
+``noise.cases[1].test_rig.averages``.  Short forms: a bare name (``K_sf``,
+``m_d``) is a parameter-set override, ``study.overrides.<name>``; ``noise.level``
+sets the levels of every noise case to the one value.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import re
+import time
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline.compute import Backend
+from pipeline.config import StudyConfig, config_from_document, describe
+from pipeline.errors import ConfigError
+from pipeline.noise_study import noise_table
+from pipeline.study import (SWEEP_FILE, SWEEP_NOISE_FILE, Plan, StudyResult, check_study,
+                            refuse_existing, run, summary, versions, write_run)
+
+logger = logging.getLogger(__name__)
+
+#: Every noise case's levels (short form of the sweep parameter).
+NOISE_LEVEL = "noise.level"
+#: Sections a sweep cannot vary.
+FIXED_SECTIONS = ("sweep", "compute")
+#: First columns of ``sweep.parquet``; ``natural_frequency_<k>_hz`` columns follow.
+SWEEP_COLUMNS = ("sweep_parameter", "sweep_value", "method", "max_relative_error",
+                 "max_relative_error_with_dummy_mass")
+#: Keys of a study's summary.json that a sweep keeps once, not per point.
+RUN_KEYS = ("study", "versions", "inputs", "config")
+_STEP = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+
+Step = str | int
+
+
+def parameter_path(parameter: str) -> list[Step]:
+    """The steps of a parameter path: keys (str) and indices (int).
+
+    Raises
+    ------
+    ValueError
+        When ``parameter`` is not of the form ``key.key[i].key``.
+    """
+    if "." not in parameter and "[" not in parameter:
+        parameter = f"study.overrides.{parameter}"
+    steps: list[Step] = []
+    for part in parameter.split("."):
+        match = _STEP.fullmatch(part)
+        if match is None:
+            raise ValueError(f"{parameter!r} is not a key path; write keys joined by '.' with "
+                             "[i] indices, e.g. 'noise.cases[0].levels[0]' or "
+                             "'study.overrides.K_sf'")
+        steps.append(match.group(1))
+        steps += [int(i) for i in re.findall(r"\[(\d+)\]", match.group(2))]
+    return steps
+
+
+def _text(steps: Sequence[Step]) -> str:
+    return "".join(f"[{s}]" if isinstance(s, int) else f".{s}" for s in steps).lstrip(".")
+
+
+def _unwrap(hint: Any) -> Any:
+    """``X`` for ``X | None``."""
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    return args[0] if typing.get_origin(hint) in (typing.Union, types.UnionType) else hint
+
+
+def target_type(steps: Sequence[Step]) -> type:
+    """The Python type (int or float) of the config value that ``steps`` addresses.
+
+    Raises
+    ------
+    ValueError
+        When the path leaves the schema, or addresses a table, a list or text.
+    """
+    hint: Any = StudyConfig
+    for i, step in enumerate(steps):
+        hint, here = _unwrap(hint), _text(steps[:i + 1])
+        origin, args = typing.get_origin(hint), typing.get_args(hint)
+        if isinstance(step, int):
+            if origin is not tuple:
+                raise ValueError(f"{here}: {_text(steps[:i])} is not a list")
+            hint = args[0] if args[-1] is Ellipsis else args[min(step, len(args) - 1)]
+        elif is_dataclass(hint):
+            names = {f.name for f in fields(hint) if not f.metadata.get("internal")}
+            if step not in names:
+                raise ValueError(f"{here}: unknown key; allowed keys here: {sorted(names)}")
+            hint = typing.get_type_hints(hint)[step]
+        elif origin is dict:
+            hint = args[1]
+        else:
+            raise ValueError(f"{here}: {_text(steps[:i])} is a value, not a table")
+    hint = _unwrap(hint)
+    if hint not in (int, float):
+        raise ValueError(f"{_text(steps)} is not a number; sweep a numeric key (index a list, "
+                         "e.g. noise.cases[0].levels[0], or use 'noise.level')")
+    return hint
+
+
+def _set(document: dict[str, Any], steps: Sequence[Step], value: float) -> None:
+    """Set the value at ``steps``, creating missing tables (not list entries)."""
+    node: Any = document
+    for i, step in enumerate(steps[:-1]):
+        if isinstance(step, int):
+            if not isinstance(node, list) or step >= len(node):
+                raise ValueError(f"{_text(steps[:i + 1])}: the config has no such entry")
+            node = node[step]
+        else:
+            node = node.setdefault(step, [] if isinstance(steps[i + 1], int) else {})
+    last = steps[-1]
+    if isinstance(last, int) and (not isinstance(node, list) or last >= len(node)):
+        raise ValueError(f"{_text(steps)}: the config has no such entry")
+    node[last] = value
+
+
+def point_document(document: Mapping[str, Any], parameter: str, value: float
+                   ) -> dict[str, Any]:
+    """The study document of one sweep point: ``parameter`` set to ``value``, no [sweep].
+
+    Raises
+    ------
+    ValueError
+        Naming the key path, when the parameter cannot take the value.
+    """
+    point = copy.deepcopy(dict(document))
+    point.pop("sweep", None)
+    if parameter == NOISE_LEVEL:
+        cases = point.get("noise", {}).get("cases")
+        if not cases:
+            raise ValueError("'noise.level' sets the levels of the [[noise.cases]], and the "
+                             "config has none; add a [noise] section")
+        for case in cases:
+            case["levels"] = [value]
+        return point
+    steps = parameter_path(parameter)
+    if steps[0] in FIXED_SECTIONS:
+        raise ValueError(f"{_text(steps)}: the [{steps[0]}] section cannot be swept")
+    if target_type(steps) is int:
+        if not float(value).is_integer():
+            raise ValueError(f"{_text(steps)} takes an integer, got {value}")
+        value = int(value)
+    _set(point, steps, value)
+    return point
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """A validated sweep: the base config and one plan per value."""
+
+    config: StudyConfig
+    parameter: str
+    values: tuple[float, ...]
+    points: tuple[Plan, ...]
+
+
+def _label(parameter: str, index: int, value: float) -> str:
+    return f"sweep.values[{index}] ({parameter} = {value:g})"
+
+
+def _check_section(config: StudyConfig) -> list[str]:
+    sweep = config.sweep
+    problems = []
+    if not sweep.values:
+        problems.append("sweep.values: give at least one value")
+    if len(set(sweep.values)) != len(sweep.values):
+        problems.append(f"sweep.values: give each value once, got {list(sweep.values)}")
+    try:
+        point_document(config.document, sweep.parameter, sweep.values[0] if sweep.values
+                       else 0.0)
+    except ValueError as err:
+        problems.append(f"sweep.parameter: {err}")
+    return problems
+
+
+def prepare_sweep(config: StudyConfig) -> SweepPlan:
+    """Validate the ``[sweep]`` section and every point's study.
+
+    A problem that every point shares is reported once; the others name their
+    point, ``sweep.values[i] (parameter = value): ...``.
+
+    Raises
+    ------
+    ConfigError
+        Listing every problem of the section and of the points.
+    """
+    sweep = config.sweep
+    problems = _check_section(config)
+    plans, by_point = [], []
+    for i, value in enumerate(sweep.values if not problems else ()):
+        found: list[str] = []
+        try:
+            point = config_from_document(point_document(config.document, sweep.parameter,
+                                                        value), config.source)
+        except (ValueError, ConfigError) as err:
+            found.append(str(err).replace(f"{config.source}: ", "", 1))
+        else:
+            plans.append(check_study(point, found))
+        by_point.append(found)
+    shared = set.intersection(*map(set, by_point)) if len(by_point) > 1 else set()
+    problems += sorted(shared)
+    problems += [f"{_label(sweep.parameter, i, value)}: {problem}"
+                 for i, (value, found) in enumerate(zip(sweep.values, by_point))
+                 for problem in found if problem not in shared]
+    if problems:
+        raise ConfigError(f"{config.source}: invalid sweep:\n  " + "\n  ".join(problems))
+    return SweepPlan(config, sweep.parameter, tuple(sweep.values), tuple(plans))
+
+
+@dataclass
+class SweepResult:
+    """Every point's study result, in the order of the values."""
+
+    plan: SweepPlan
+    points: list[StudyResult]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def run_sweep(plan: SweepPlan, *, backend: Backend | None = None) -> SweepResult:
+    """Run the study of every point, one after the other, on ``backend``."""
+    points, start = [], time.perf_counter()
+    for i, (value, point) in enumerate(zip(plan.values, plan.points)):
+        logger.info("sweep point %d of %d: %s = %g", i + 1, len(plan.points), plan.parameter,
+                    value)
+        points.append(run(point, backend=backend))
+    return SweepResult(plan, points, {"sweep": time.perf_counter() - start})
+
+
+def sweep_table(result: SweepResult) -> pd.DataFrame:
+    """The ``sweep.parquet`` table: one row per (sweep point, method).
+
+    Columns :data:`SWEEP_COLUMNS`, then ``natural_frequency_<k>_hz`` (undamped, of
+    the assembly, k = 1..n, the same in every row of a point).
+    ``max_relative_error`` is the point's ``summary.json`` number against
+    ``direct``; ``max_relative_error_with_dummy_mass`` the coupled result before
+    the dummy mass is removed (NaN without one).
+    """
+    rows = []
+    for value, point in zip(result.plan.values, result.points):
+        modes = {f"natural_frequency_{k + 1}_hz": float(hz)
+                 for k, hz in enumerate(point.modes.undamped_hz)}
+        for method, error in point.errors.items():
+            if method == "direct":
+                continue
+            rows.append({"sweep_parameter": result.plan.parameter, "sweep_value": float(value),
+                         "method": method, "max_relative_error": float(error.max()),
+                         "max_relative_error_with_dummy_mass":
+                             point.dummy_mass_error.get(method, np.nan), **modes})
+    return pd.DataFrame(rows)
+
+
+def sweep_noise_table(result: SweepResult) -> pd.DataFrame | None:
+    """Every point's ``noise.parquet`` rows behind ``sweep_parameter`` and ``sweep_value``.
+
+    None when the study has no ``[noise]`` section.
+    """
+    if result.points[0].noise is None:
+        return None
+    tables = [noise_table(point.noise).assign(sweep_parameter=result.plan.parameter,
+                                              sweep_value=float(value))
+              for value, point in zip(result.plan.values, result.points)]
+    table = pd.concat(tables, ignore_index=True)
+    return table[["sweep_parameter", "sweep_value",
+                  *(c for c in table.columns if not c.startswith("sweep_"))]]
+
+
+def sweep_summary(result: SweepResult) -> dict[str, Any]:
+    """The ``summary.json`` of a sweep: the sweep, then each point's study summary."""
+    points = [summary(point) for point in result.points]
+    inputs = {path: digest for document in points for path, digest in document["inputs"].items()}
+    return {
+        "study": result.plan.config.study.name,
+        "sweep": {"parameter": result.plan.parameter, "values": list(result.plan.values)},
+        "points": [{"sweep_value": value, **{k: v for k, v in document.items()
+                                            if k not in RUN_KEYS}}
+                   for value, document in zip(result.plan.values, points)],
+        "versions": versions(),
+        "inputs": inputs,
+        "config": describe(result.plan.config),
+    }
+
+
+def write_sweep_outputs(result: SweepResult, out_dir: Path, *, overwrite: bool = False
+                        ) -> list[Path]:
+    """Write ``report.html``, ``sweep.parquet`` (and ``sweep_noise.parquet``) and
+    ``summary.json`` of a sweep into ``out_dir``, all or nothing."""
+    from pipeline.report.sweep import build_sweep_report  # matplotlib only when writing
+
+    refuse_existing(out_dir, overwrite)
+    start = time.perf_counter()
+    report_html = build_sweep_report(result).render().encode("utf-8")
+    result.timings["report"] = time.perf_counter() - start
+    tables = {SWEEP_FILE: sweep_table(result)}
+    noise = sweep_noise_table(result)
+    if noise is not None:
+        tables[SWEEP_NOISE_FILE] = noise
+    return write_run(out_dir, report_html, tables, sweep_summary(result), result.timings,
+                     overwrite=overwrite)

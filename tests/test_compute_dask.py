@@ -1,0 +1,88 @@
+"""The noise study on real Dask clusters gives the local path's noise.parquet exactly.
+
+Each test runs a reduced copy of data/half_car_noise.toml (200 lines, fewer trials,
+two plotted components) through the CLI's main() and compares noise.parquet with
+the local run's, value for value (``check_exact=True``) and byte for byte.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from pipeline.cli import main
+from tests.dask_helpers import dask_cluster, reduced_noise_config, wait_for_file
+
+pytest.importorskip("distributed")
+
+#: Small line chunks: several tasks per (case, level), so a worker dies mid-run.
+CHUNKED = "\n[compute]\nchunk_lines = 50\n"
+
+
+def _run(config: Path, out: Path, capsys, *options: str) -> pd.DataFrame:
+    """Run the CLI, check it printed no warning, and read noise.parquet."""
+    assert main(["run", str(config), "--out", str(out), *options]) == 0
+    captured = capsys.readouterr()
+    assert "warning" not in captured.err, captured.err
+    return pd.read_parquet(out / "noise.parquet")
+
+
+def _assert_identical(out: Path, reference: Path) -> None:
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "noise.parquet"),
+                                  pd.read_parquet(reference / "noise.parquet"),
+                                  check_exact=True)
+    assert (out / "noise.parquet").read_bytes() == (reference / "noise.parquet").read_bytes()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The local (in-process) run of the reduced example, with line-chunked tasks."""
+    folder = tmp_path_factory.mktemp("local")
+    config = reduced_noise_config(folder, extra=CHUNKED)
+    assert main(["run", str(config), "--out", str(folder / "out")]) == 0
+    return folder / "out"
+
+
+def test_existing_scheduler_with_two_workers_gives_the_local_table(tmp_path, reference,
+                                                                   capsys):
+    config = reduced_noise_config(tmp_path, extra=CHUNKED)
+    with dask_cluster(2, tmp_path) as cluster:
+        table = _run(config, tmp_path / "out", capsys, "--scheduler", cluster.address)
+    assert set(table.noise_model) == {"proportional", "proportional-reciprocal", "test-rig"}
+    _assert_identical(tmp_path / "out", reference)
+
+
+def test_local_cluster_gives_the_local_table(tmp_path, reference, capsys):
+    config = reduced_noise_config(tmp_path, extra=CHUNKED)
+    _run(config, tmp_path / "out", capsys, "--scheduler", "local-cluster:2")
+    _assert_identical(tmp_path / "out", reference)
+
+
+def test_a_worker_killed_mid_task_changes_nothing(tmp_path, reference, capsys):
+    """Two nanny-less workers; the first to start a task is killed (SIGKILL) at once."""
+    signals = tmp_path / "signals"
+    signals.mkdir()
+    config = reduced_noise_config(tmp_path, extra=CHUNKED)
+    with dask_cluster(2, tmp_path, nanny=False, signal_dir=signals) as cluster:
+        killed = {}
+
+        def kill_first_busy_worker() -> None:
+            started = wait_for_file(signals)
+            os.kill(int(started.name), signal.SIGKILL)
+            killed["pid"], killed["task"] = int(started.name), started.read_text()
+
+        killer = threading.Thread(target=kill_first_busy_worker, daemon=True)
+        killer.start()
+        _run(config, tmp_path / "out", capsys, "--scheduler", cluster.address)
+        killer.join(timeout=5)
+        assert killed["pid"] in {worker.pid for worker in cluster.workers}
+        dead = [worker for worker in cluster.workers if worker.pid == killed["pid"]][0]
+        assert dead.wait(timeout=5) == -signal.SIGKILL
+        survivor = [worker for worker in cluster.workers if worker is not dead][0]
+        assert survivor.poll() is None
+    _assert_identical(tmp_path / "out", reference)
