@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.dask_helpers import Cluster, dask_cluster
+
 from pipeline.frf import FRF
 from pipeline.models.half_car import HalfCarParameters
 
@@ -42,3 +44,11 @@ def random_frf() -> FRF:
     coherence = rng.uniform(size=(37, 2, 3))
     return FRF(frequency, values, ("1:+X", "2:+Y"), ("3:+Z", "4:+RX", "5:+RZ"),
                kind="mobility", name="random", coherence=coherence)
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler(tmp_path_factory) -> Cluster:
+    """A `dask scheduler` with two `dask worker` processes on 127.0.0.1, for the session."""
+    pytest.importorskip("distributed")
+    with dask_cluster(2, tmp_path_factory.mktemp("dask-cluster")) as cluster:
+        yield cluster

@@ -127,3 +127,15 @@ def wait_for_file(directory: Path, timeout_s: float = START_TIMEOUT_S) -> Path:
             return found[0]
         time.sleep(0.005)
     raise TimeoutError(f"no file appeared in {directory} within {timeout_s} s")
+
+
+def fail_with_value_error(shared: object, task: object) -> None:
+    """A task that fails (importable by the workers)."""
+    raise ValueError(f"task {task} fails on purpose")
+
+
+def fail_with_pipeline_error(shared: object, task: object) -> None:
+    """A task that raises a PipelineError (importable by the workers)."""
+    from pipeline.errors import SingularInterfaceError
+
+    raise SingularInterfaceError(f"task {task}: interface singular on purpose")

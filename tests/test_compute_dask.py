@@ -16,7 +16,11 @@ import pandas as pd
 import pytest
 
 from pipeline.cli import main
-from tests.dask_helpers import dask_cluster, reduced_noise_config, wait_for_file
+from pipeline.compute import DaskBackend, SchedulerSpec
+from pipeline.config import ComputeSection
+from pipeline.errors import ComputeError, SingularInterfaceError
+from tests.dask_helpers import (dask_cluster, fail_with_pipeline_error, fail_with_value_error,
+                                reduced_noise_config, wait_for_file)
 
 pytest.importorskip("distributed")
 
@@ -49,10 +53,9 @@ def reference(tmp_path_factory) -> Path:
 
 
 def test_existing_scheduler_with_two_workers_gives_the_local_table(tmp_path, reference,
-                                                                   capsys):
+                                                                   capsys, dask_scheduler):
     config = reduced_noise_config(tmp_path, extra=CHUNKED)
-    with dask_cluster(2, tmp_path) as cluster:
-        table = _run(config, tmp_path / "out", capsys, "--scheduler", cluster.address)
+    table = _run(config, tmp_path / "out", capsys, "--scheduler", dask_scheduler.address)
     assert set(table.noise_model) == {"proportional", "proportional-reciprocal", "test-rig"}
     _assert_identical(tmp_path / "out", reference)
 
@@ -86,3 +89,22 @@ def test_a_worker_killed_mid_task_changes_nothing(tmp_path, reference, capsys):
         survivor = [worker for worker in cluster.workers if worker is not dead][0]
         assert survivor.poll() is None
     _assert_identical(tmp_path / "out", reference)
+
+
+def _backend(address: str, **settings) -> DaskBackend:
+    return DaskBackend(SchedulerSpec.parse(address), ComputeSection(scheduler=address,
+                                                                    **settings))
+
+
+def test_a_failing_task_is_retried_then_named_with_the_scheduler(dask_scheduler):
+    with _backend(dask_scheduler.address, retries=1) as backend:
+        with pytest.raises(ComputeError, match=r"task \('grcfbs-\w+', 3, 1\) failed on the Dask "
+                           rf"cluster at {dask_scheduler.address} after 1 retries: ValueError: "
+                           r"task 7 fails on purpose"):
+            backend.map(fail_with_value_error, None, {(3, 1): 7})
+
+
+def test_a_pipeline_error_in_a_task_reaches_the_caller_unchanged(dask_scheduler):
+    with _backend(dask_scheduler.address, retries=0) as backend:
+        with pytest.raises(SingularInterfaceError, match="task 2: interface singular"):
+            backend.map(fail_with_pipeline_error, None, {(0,): 2})
