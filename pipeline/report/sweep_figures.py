@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pipeline.report.figures import STYLES
-from pipeline.report.noise_figures import log_panel, panel_grid
+from pipeline.report.noise_figures import panel_grid
 
 
 def sweep_panels(values: np.ndarray, panels: Mapping[str, Mapping[str, np.ndarray]],
@@ -31,13 +31,12 @@ def sweep_panels(values: np.ndarray, panels: Mapping[str, Mapping[str, np.ndarra
         for label, curve in curves.items():
             style = {k: v for k, v in STYLES.get(label, {}).items() if k != "lw"}
             ax.plot(values, curve, marker="o", ms=3, lw=1.2, label=label, **style)
-        if log_y:
-            log_panel(ax, title, ylabel)
-        else:
-            ax.grid(True, alpha=0.3)
-            ax.set_title(title, fontsize=9)
-            ax.set_ylabel(ylabel, fontsize=8)
-            ax.tick_params(labelsize=7)
+        if log_y:  # default locators: labelled minor ticks when the data span < a decade
+            ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_title(title, fontsize=9)
+        ax.set_ylabel(ylabel, fontsize=8)
+        ax.tick_params(which="both", labelsize=7)
         if log_x:
             ax.set_xscale("log")
         ax.set_xlabel(xlabel, fontsize=8)
