@@ -17,6 +17,15 @@ generator covers the whole frequency axis, and statistics are taken over the ful
 trial axis; so the same seed gives bitwise the same statistics whatever the
 trial batch size and frequency chunking.
 
+Tasks: a study is a list of :class:`TrialSet` (one per case and level), each split
+into line chunks; a task (:class:`ChunkTask`, key ``trial_set.key + (chunk,)``)
+runs *every* trial of its set on its chunk of lines and returns only the
+statistics of those lines (:func:`chunk_statistics`).  The medians and 95th
+percentiles need all trials of a line at once, so tasks split the lines, not the
+trials: placing the chunks side by side (:func:`merge_chunks`) is exact, and the
+result is bitwise that of one in-process pass, on any :mod:`pipeline.compute`
+backend.  The price: each chunk draws its trials' noise again for the whole axis.
+
 Methods:
 ``lm-fbs``
     ``Y - (Y B^T) (B Y B^T)^-1 (B Y)`` with the measured rows ``B Y``.

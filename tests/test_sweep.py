@@ -155,3 +155,9 @@ def test_dummy_mass_sweep_without_noise(tmp_path):
     assert lm.max_relative_error.max() < 1e-8                       # removed exactly
     assert table[table.method == "modal-real"].max_relative_error_with_dummy_mass.isna().all()
     assert not (tmp_path / "out" / "sweep_noise.parquet").exists()
+
+
+def test_example_sweep_config_validates():
+    plan = prepare_sweep(load_config(DATA / "half_car_sweep.toml"))
+    assert [point.parameters.K_sf for point in plan.points] == [10000.0, 15700.0, 25000.0,
+                                                                40000.0]
