@@ -25,10 +25,10 @@ from distributed.protocol import pickle
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.noise_helpers import ALL_COMPONENTS, INTERFACES, half_car_problem  # noqa: E402
+from tests.noise_helpers import (ALL_COMPONENTS, half_car_problem,  # noqa: E402
+                                 proportional_everywhere)
 from pipeline.compute import DaskBackend, LocalBackend, SchedulerSpec  # noqa: E402
 from pipeline.config import ComputeSection  # noqa: E402
-from pipeline.noise import Perturbation, Proportional, placement_masks  # noqa: E402
 from pipeline.noise_study import (NOISE_METHODS, TrialSet, chunk_statistics,  # noqa: E402
                                   chunk_tasks, run_trial_sets)
 
@@ -61,9 +61,8 @@ def main() -> None:
     parser.add_argument("--memory-budget-mb", type=float, default=1024.0)
     args = parser.parse_args()
     problem = half_car_problem(np.linspace(0.05, 30.0, args.lines), ALL_COMPONENTS)
-    noise = Perturbation((Proportional(0.01),),
-                         placement_masks(problem.assembly.frfs, INTERFACES, "all"))
-    trials = TrialSet(noise, 1, (0, 0), args.trials, NOISE_METHODS, args.memory_budget_mb)
+    trials = TrialSet(proportional_everywhere(problem), 1, (0, 0), args.trials, NOISE_METHODS,
+                      args.memory_budget_mb)
     tasks = chunk_tasks(problem, [trials], args.chunk_lines)
     local, local_s = timed(run_trial_sets, problem, [trials], LocalBackend(),
                            max_lines=args.chunk_lines)

@@ -20,16 +20,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.noise_helpers import ALL_COMPONENTS, INTERFACES, half_car_problem  # noqa: E402
-from pipeline.noise import Perturbation, Proportional, placement_masks  # noqa: E402
-from pipeline.noise_study import NOISE_METHODS, monte_carlo  # noqa: E402
+from tests.noise_helpers import (ALL_COMPONENTS, half_car_problem,  # noqa: E402
+                                 proportional_everywhere)
+from pipeline.compute import LocalBackend  # noqa: E402
+from pipeline.noise_study import NOISE_METHODS, TrialSet, run_trial_sets  # noqa: E402
 
 
 def throughput(problem, noise, trials: int, batch_trials: int, budget_mb: float) -> float:
     """Trials per second of one Monte Carlo run."""
     start = time.perf_counter()
-    monte_carlo(problem, noise, seed=1, key=(0, 0), n_trials=trials, methods=NOISE_METHODS,
-                memory_budget_mb=budget_mb, batch_trials=batch_trials)
+    run_trial_sets(problem, [TrialSet(noise, 1, (0, 0), trials, NOISE_METHODS, budget_mb,
+                                      batch_trials)], LocalBackend())
     return trials / (time.perf_counter() - start)
 
 
@@ -42,8 +43,7 @@ def main() -> None:
     parser.add_argument("--memory-budget-mb", type=float, default=1024.0)
     args = parser.parse_args()
     problem = half_car_problem(np.linspace(0.05, 30.0, args.lines), ALL_COMPONENTS)
-    noise = Perturbation((Proportional(0.01),),
-                         placement_masks(problem.assembly.frfs, INTERFACES, "all"))
+    noise = proportional_everywhere(problem)
     batched = throughput(problem, noise, args.trials, 0, args.memory_budget_mb)
     looped = throughput(problem, noise, args.loop_trials, 1, args.memory_budget_mb)
     print(f"half-car, {args.lines} lines, {len(NOISE_METHODS)} methods, "

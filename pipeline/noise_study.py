@@ -407,45 +407,6 @@ def run_trial_sets(problem: NoiseProblem, trial_sets: Sequence[TrialSet], backen
             for trials in trial_sets]
 
 
-def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
-                key: tuple[int, ...], n_trials: int, methods: Sequence[str],
-                memory_budget_mb: float, batch_trials: int = 0,
-                backend: Backend | None = None) -> tuple[np.ndarray, ...]:
-    """Couple ``n_trials`` noisy draws by every method and reduce them to statistics.
-
-    Parameters
-    ----------
-    problem : NoiseProblem
-    noise : Perturbation
-    seed : int
-        Root of the seed sequence.
-    key : tuple of int
-        Spawn key prefix of the trials, e.g. (case index, level index).
-    n_trials : int
-    methods : sequence of str
-        Names from :data:`NOISE_METHODS`; differences are taken to ``methods[0]``.
-    memory_budget_mb : float
-    batch_trials : int
-        Trials per batch; 0 derives it from the budget.
-    backend : Backend, optional
-        Where the line-chunk tasks run (default: in this process).
-
-    Returns
-    -------
-    median, p95, rms : ndarray, shape (n_methods, n_freq, n_comp)
-        Of the pointwise relative error.
-    ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_freq, n_comp)
-        Quantiles of ``|H| / |H_exact|``.
-    max_difference : ndarray, shape (n_methods,)
-        Largest ``|H_m - H_first| / max_f |H_exact|`` over trials, lines and
-        components (each component scaled by its largest exact magnitude, like
-        ``max_relative_error`` in ``summary.json``).
-    """
-    trials = TrialSet(noise, seed, tuple(key), n_trials, tuple(methods), memory_budget_mb,
-                      batch_trials)
-    return run_trial_sets(problem, [trials], backend or LocalBackend())[0]
-
-
 # ------------------------------------------------------- linear propagation
 def _dense(selection: SignedSelection, block: int, size: int) -> np.ndarray:
     """The part of a signed selection on one substructure, shape (selection.size, size)."""

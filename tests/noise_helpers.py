@@ -10,6 +10,7 @@ from pipeline import reference
 from pipeline.config import load_config
 from pipeline.coupling.assembly import Assembly
 from pipeline.models.half_car import HalfCarParameters, body, car, suspension
+from pipeline.noise import Perturbation, Proportional, placement_masks
 from pipeline.noise_study import NoiseProblem
 
 DOFS = ("u1", "u2", "u3", "u4")
@@ -36,3 +37,9 @@ def half_car_problem(frequency: np.ndarray, components=ALL_COMPONENTS) -> NoiseP
 def example_config():
     """data/half_car_noise.toml, parsed."""
     return load_config(DATA / "half_car_noise.toml")
+
+
+def proportional_everywhere(problem: NoiseProblem, level: float = 0.01) -> Perturbation:
+    """Proportional noise of relative std ``level`` on every subsystem entry."""
+    return Perturbation((Proportional(level),),
+                        placement_masks(problem.assembly.frfs, INTERFACES, "all"))
