@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -25,6 +27,12 @@ ROOT = DATA.parent
 #: Worker preload that signals each task start (for the worker-death test).
 PRELOAD = Path(__file__).resolve().parent / "dask_preload.py"
 START_TIMEOUT_S = 60.0
+
+
+def dask_command() -> str:
+    """The `dask` command of this interpreter's environment (a venv's, when not on PATH)."""
+    beside = Path(sys.executable).with_name("dask")
+    return str(beside) if beside.is_file() else shutil.which("dask") or "dask"
 
 
 def free_port() -> int:
@@ -82,11 +90,11 @@ def dask_cluster(n_workers: int, log_dir: Path, *, nanny: bool = True,
         with (log_dir / f"{name}.log").open("wb") as log:  # the child keeps its own handle
             return subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT)
 
-    scheduler = start("scheduler", ["dask", "scheduler", "--host", "127.0.0.1", "--port",
+    scheduler = start("scheduler", [dask_command(), "scheduler", "--host", "127.0.0.1", "--port",
                                     str(port), "--no-dashboard"])
     cluster = Cluster(address, scheduler)
     try:
-        worker = ["dask", "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+        worker = [dask_command(), "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
                   "--no-dashboard", *([] if nanny else ["--no-nanny"]),
                   *(["--preload", str(PRELOAD)] if signal_dir else [])]
         cluster.workers = [start(f"worker-{i}", worker) for i in range(n_workers)]
