@@ -223,8 +223,8 @@ class DaskBackend(Backend):
     def _dashboard(self) -> str:
         try:
             return self._client.dashboard_link or "none"
-        except KeyError:  # the scheduler serves no dashboard (bokeh not installed)
-            return "none (install bokeh for the Dask dashboard)"
+        except KeyError:  # no dashboard service: --no-dashboard, or bokeh not installed
+            return "none (the scheduler serves none; Dask's dashboard needs bokeh)"
 
     def map(self, function: Callable[[Any, Any], Any], shared: Any,
             tasks: Mapping[tuple[Hashable, ...], Any], *, description: str = ""

@@ -101,10 +101,11 @@ def test_default_run_does_not_import_dask(tmp_path):
     assert (tmp_path / "out" / "noise.parquet").is_file()
 
 
-def test_local_backend_returns_results_in_task_order():
+def test_local_backend_returns_results_in_task_order_and_no_bar_off_a_terminal(capsys):
     tasks = {(2, 0): 5, (0, 1): 7, (1, 0): 9}
-    results = LocalBackend().map(lambda shared, task: shared * task, 10, tasks)
+    results = LocalBackend(progress=True).map(lambda shared, task: shared * task, 10, tasks)
     assert list(results.items()) == [((2, 0), 50), ((0, 1), 70), ((1, 0), 90)]
+    assert capsys.readouterr().err == ""                  # stderr is not a TTY under pytest
 
 
 def test_line_chunked_tasks_give_bitwise_the_same_table():

@@ -7,7 +7,9 @@ the local run's, value for value (``check_exact=True``) and byte for byte.
 
 from __future__ import annotations
 
+import logging
 import os
+import re
 import signal
 import threading
 from pathlib import Path
@@ -108,3 +110,12 @@ def test_a_pipeline_error_in_a_task_reaches_the_caller_unchanged(dask_scheduler)
     with _backend(dask_scheduler.address, retries=0) as backend:
         with pytest.raises(SingularInterfaceError, match="task 2: interface singular"):
             backend.map(fail_with_pipeline_error, None, {(0,): 2})
+
+
+def test_the_scheduler_and_its_dashboard_are_logged(dask_scheduler, caplog):
+    with caplog.at_level(logging.INFO, logger="pipeline.compute"):
+        with _backend(dask_scheduler.address):
+            pass
+    assert re.search(rf"Dask scheduler {dask_scheduler.address}, 2 workers; dashboard: "
+                     r"(http://127\.0\.0\.1:\d+/status|none \(the scheduler serves none)",
+                     caplog.text), caplog.text
