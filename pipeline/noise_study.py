@@ -17,6 +17,15 @@ generator covers the whole frequency axis, and statistics are taken over the ful
 trial axis; so the same seed gives bitwise the same statistics whatever the
 trial batch size and frequency chunking.
 
+Tasks: a study is a list of :class:`TrialSet` (one per case and level), each split
+into line chunks; a task (:class:`ChunkTask`, key ``trial_set.key + (chunk,)``)
+runs *every* trial of its set on its chunk of lines and returns only the
+statistics of those lines (:func:`chunk_statistics`).  The medians and 95th
+percentiles need all trials of a line at once, so tasks split the lines, not the
+trials: placing the chunks side by side (:func:`merge_chunks`) is exact, and the
+result is bitwise that of one in-process pass, on any :mod:`pipeline.compute`
+backend.  The price: each chunk draws its trials' noise again for the whole axis.
+
 Methods:
 ``lm-fbs``
     ``Y - (Y B^T) (B Y B^T)^-1 (B Y)`` with the measured rows ``B Y``.
@@ -30,24 +39,23 @@ Methods:
     Impedance coupling, :mod:`pipeline.coupling.primal`.
 
 Variants (:mod:`pipeline.noise_variants`): every configured filter or interface
-regularisation runs on the same draws as unfiltered coupling (variant ``none``);
-the Monte Carlo stacks their statistics over the *series* (variant, method).
+regularisation runs on the same draws as unfiltered coupling (variant ``none``):
+each variant of each case and level is a :class:`TrialSet` of its own, with the
+spawn key of its case and level.
 """
 
 from __future__ import annotations
 
 import logging
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import pandas as pd
 import scipy.signal
-from tqdm import tqdm
 
 from pipeline.compare import peaks
+from pipeline.compute import Backend, LocalBackend
 from pipeline.config import NoiseCase, NoiseSection, StudyConfig
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.jetmundsen import jetmundsen_values
@@ -252,34 +260,6 @@ def couple_variant(problem: NoiseProblem, blocks: Sequence[np.ndarray], variant:
     return values[None, ..., rows, cols], info
 
 
-def couple_variants(problem: NoiseProblem, draws: Sequence[np.ndarray], lines: slice,
-                    trials: range, variants: Sequence[Variant], methods: Sequence[str],
-                    memory_budget_mb: float) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Every variant on the same draws.
-
-    Parameters
-    ----------
-    draws : sequence of ndarray, each shape (n_trials, n_freq, n_out_s, n_in_s)
-        Noisy blocks on the whole axis (filters need it whole).
-    lines : slice
-        Lines coupled.
-
-    Returns
-    -------
-    components : ndarray, shape (n_series, n_trials, n_lines, n_comp), complex
-        Series ``(variant, method)`` in variant order.
-    modes : list of ndarray, each shape (n_trials, n_targets)
-        Poles each variant's modal filter kept (see :meth:`Variant.filtered`).
-    """
-    coupled, modes = [], []
-    for variant in variants:
-        blocks, found = variant.filtered(problem.assembly.frfs, draws, trials)
-        coupled.append(couple_variant(problem, [b[:, lines] for b in blocks], variant, methods,
-                                      memory_budget_mb)[0])
-        modes.append(found)
-    return np.concatenate(coupled), modes
-
-
 @dataclass(frozen=True)
 class Chunking:
     """Trials per batch and lines per chunk that keep the arrays within a budget.
@@ -287,8 +267,8 @@ class Chunking:
     Three quarters of the budget hold the per-trial errors of a chunk of lines
     (float32, needed whole for the quantiles), one quarter a batch of trials.
     Every trial draws its noise for the whole axis (so the draws do not depend on
-    the chunking); with more than one chunk the draws, and the filters of the
-    variants, are repeated per chunk.
+    the chunking); with more than one chunk the draws, and a variant's filter, are
+    repeated per chunk.
     """
 
     batch_trials: int
@@ -296,11 +276,17 @@ class Chunking:
 
     @classmethod
     def within(cls, problem: NoiseProblem, n_methods: int, n_trials: int,
-               memory_budget_mb: float, batch_trials: int = 0) -> Chunking:
-        """Chunk sizes for ``n_trials`` trials of ``n_methods`` series (variant, method)."""
+               memory_budget_mb: float, batch_trials: int = 0, max_lines: int = 0
+               ) -> Chunking:
+        """Chunk sizes for ``n_trials`` trials of ``n_methods`` methods.
+
+        ``max_lines`` (0: no bound) caps the lines per chunk below what the budget
+        allows, to make more, smaller tasks.
+        """
         n_lines, n_comp = problem.frequency.size, len(problem.components)
         per_line = STORE_DTYPE.itemsize * 2 * n_methods * n_comp * n_trials
-        chunk = int(max(1, min(n_lines, 0.75 * memory_budget_mb * 1e6 // per_line)))
+        chunk = int(max(1, min(n_lines, max_lines or n_lines,
+                               0.75 * memory_budget_mb * 1e6 // per_line)))
         values = sum(block[0].size for block in problem.blocks)
         per_trial = 16 * (2 * n_lines * values + 6 * chunk * n_methods *
                           len(problem.outputs) * len(problem.inputs))
@@ -308,89 +294,168 @@ class Chunking:
                                                0.25 * memory_budget_mb * 1e6 // per_trial)))
         return cls(batch, chunk)
 
+    def line_chunks(self, n_lines: int) -> list[slice]:
+        """Consecutive slices of at most ``chunk_lines`` lines covering ``n_lines``."""
+        return [slice(start, min(start + self.chunk_lines, n_lines))
+                for start in range(0, n_lines, self.chunk_lines)]
 
-def monte_carlo(problem: NoiseProblem, noise: Perturbation, *, seed: int,
-                key: tuple[int, int], n_trials: int, methods: Sequence[str],
-                memory_budget_mb: float, batch_trials: int = 0, progress: bool = False,
-                description: str = "", variants: Sequence[Variant] = (Variant(NONE),)
-                ) -> tuple[Any, ...]:
-    """Couple ``n_trials`` noisy draws by every variant and method; reduce to statistics.
+
+@dataclass(frozen=True)
+class TrialSet:
+    """The Monte Carlo trials of one noise setting (one case at one level).
 
     Parameters
     ----------
-    problem : NoiseProblem
     noise : Perturbation
     seed : int
         Root of the seed sequence.
-    key : (case index, level index)
-        Spawn key prefix of the trials.
+    key : tuple of int
+        Spawn key prefix of the trials (built by the study, e.g. (case, level)).
     n_trials : int
-    methods : sequence of str
+    methods : tuple of str
         Names from :data:`NOISE_METHODS`; differences are taken to ``methods[0]``.
     memory_budget_mb : float
     batch_trials : int
         Trials per batch; 0 derives it from the budget.
-    progress : bool
-        Show a tqdm bar (only on a terminal).
-    description : str
-        Label of the progress bar.
-    variants : sequence of Variant
-        Each filters and couples the same draws; the statistics are stacked over
-        the series ``(v, m) for v in variants for m in v.methods(methods)``.
+    variant : Variant
+        What is done to the draws before and during coupling (default: nothing);
+        the trial sets of the variants of one case and level share ``key``, so
+        they see the same draws.
+    """
+
+    noise: Perturbation
+    seed: int
+    key: tuple[int, ...]
+    n_trials: int
+    methods: tuple[str, ...]
+    memory_budget_mb: float
+    batch_trials: int = 0
+    variant: Variant = Variant(NONE)
+
+    def chunking(self, problem: NoiseProblem, max_lines: int = 0) -> Chunking:
+        """The batch and chunk sizes of these trials on ``problem``."""
+        return Chunking.within(problem, len(self.methods), self.n_trials,
+                               self.memory_budget_mb, self.batch_trials, max_lines)
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """Every trial of a :class:`TrialSet` on one chunk of lines: one backend task."""
+
+    trials: TrialSet
+    lines: slice
+    batch_trials: int
+
+
+@dataclass(frozen=True)
+class ChunkStatistics:
+    """Statistics of one :class:`ChunkTask`, arrays of shape (n_methods, n_lines_chunk, n_comp).
+
+    Attributes
+    ----------
+    median, p95, rms : ndarray
+        Of the pointwise relative error over all trials.
+    ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_lines_chunk, n_comp)
+        Quantiles of ``|H| / |H_exact|``.
+    difference : ndarray, shape (n_methods,)
+        Largest ``|H_m - H_first| / max_f |H_exact|`` on the chunk.
+    modes : ndarray of int, shape (n_trials, n_targets)
+        Poles the variant's modal filter kept per trial (the same on every chunk).
+    """
+
+    median: np.ndarray
+    p95: np.ndarray
+    rms: np.ndarray
+    ratio: np.ndarray
+    difference: np.ndarray
+    modes: np.ndarray
+
+
+def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
+    """Couple every trial of ``task`` on its lines and reduce them to statistics.
+
+    Every trial draws its noise for the whole axis and keeps the task's lines, so
+    the statistics of a line do not depend on the chunk it is computed in; the
+    quantiles are taken over the full trial axis, held whole on the chunk.
+    """
+    trials, lines = task.trials, task.lines
+    methods, n_trials = trials.methods, trials.n_trials
+    exact = problem.exact_components()
+    n_lines = lines.stop - lines.start
+    error = np.empty((len(methods), n_lines, len(problem.components), n_trials), STORE_DTYPE)
+    magnitude = np.empty_like(error)
+    scale = 1.0 / np.abs(exact[lines])
+    component_scale = 1.0 / np.abs(exact).max(axis=0)
+    difference = np.zeros(len(methods))
+    modes = []
+    for first in range(0, n_trials, task.batch_trials):
+        batch = range(first, min(first + task.batch_trials, n_trials))
+        blocks, found = trials.variant.filtered(
+            problem.assembly.frfs,
+            draw_trials(problem, trials.noise, trials.seed, trials.key, batch), batch)
+        coupled = couple_variant(problem, [b[:, lines] for b in blocks], trials.variant,
+                                 methods, trials.memory_budget_mb)[0]
+        modes.append(found)
+        # axes (method, trial, line, component) -> (method, line, component, trial)
+        error[..., first:batch.stop] = np.moveaxis(np.abs(coupled - exact[lines]) * scale, 1, -1)
+        magnitude[..., first:batch.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
+        difference[1:] = np.maximum(difference[1:], np.max(
+            np.abs(coupled[1:] - coupled[:1]) * component_scale, axis=(1, 2, 3)))
+    median, p95 = np.quantile(error, [0.5, 0.95], axis=-1)
+    rms = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
+    ratio = np.quantile(magnitude, BAND_QUANTILES, axis=-1)
+    return ChunkStatistics(median, p95, rms, ratio, difference, np.concatenate(modes))
+
+
+def chunk_tasks(problem: NoiseProblem, trial_sets: Sequence[TrialSet], max_lines: int = 0
+                ) -> dict[tuple[int, ...], ChunkTask]:
+    """The backend tasks of ``trial_sets``: key ``key + (variant name, chunk index)``."""
+    tasks = {}
+    for trials in trial_sets:
+        plan = trials.chunking(problem, max_lines)
+        for index, lines in enumerate(plan.line_chunks(problem.frequency.size)):
+            tasks[trials.key + (trials.variant.name, index)] = ChunkTask(trials, lines,
+                                                                         plan.batch_trials)
+    return tasks
+
+
+def merge_chunks(problem: NoiseProblem, chunks: Sequence[tuple[slice, ChunkStatistics]]
+                 ) -> tuple[np.ndarray, ...]:
+    """Place the statistics of every line chunk of one trial set on the whole axis.
 
     Returns
     -------
-    median, p95, rms : ndarray, shape (n_series, n_freq, n_comp)
-        Of the pointwise relative error.
-    ratio : ndarray, shape (len(BAND_QUANTILES), n_series, n_freq, n_comp)
-        Quantiles of ``|H| / |H_exact|``.
-    max_difference : ndarray, shape (n_series,)
-        Largest ``|H_m - H_first| / max_f |H_exact|`` over trials, lines and
-        components, ``first`` being the variant's first method (each component
-        scaled by its largest exact magnitude, like ``max_relative_error`` in
-        ``summary.json``).
-    modes : list of ndarray, each shape (n_trials, n_targets)
-        Per variant, the poles its modal filter kept per trial.
+    median, p95, rms : ndarray, shape (n_methods, n_freq, n_comp)
+    ratio : ndarray, shape (len(BAND_QUANTILES), n_methods, n_freq, n_comp)
+    max_difference : ndarray, shape (n_methods,)
+        The largest difference over the chunks (an exact reduction).
+    modes : ndarray of int, shape (n_trials, n_targets)
+        Poles the variant's modal filter kept per trial.
     """
-    series = [(v, m) for v in variants for m in v.methods(methods)]
-    reference = np.array([next(j for j, (w, _) in enumerate(series) if w is v)
-                          for v, _ in series])
-    plan = Chunking.within(problem, len(series), n_trials, memory_budget_mb, batch_trials)
-    exact = problem.exact_components()
-    shape = (len(series), problem.frequency.size, len(problem.components))
+    n_methods = chunks[0][1].difference.size
+    shape = (n_methods, problem.frequency.size, len(problem.components))
     median, p95, rms = np.empty(shape), np.empty(shape), np.empty(shape)
     ratio = np.empty((len(BAND_QUANTILES),) + shape)
-    difference = np.zeros(len(series))
-    modes: list[list[np.ndarray]] = [[] for _ in variants]
-    chunks = range(0, problem.frequency.size, plan.chunk_lines)
-    bar = tqdm(total=n_trials * len(chunks), desc=description, unit="trial", leave=False,
-               disable=not (progress and sys.stderr.isatty()))
-    with bar:
-        for start in chunks:
-            lines = slice(start, min(start + plan.chunk_lines, problem.frequency.size))
-            error = np.empty(shape[:1] + (lines.stop - start, shape[2], n_trials), STORE_DTYPE)
-            magnitude = np.empty_like(error)
-            scale = 1.0 / np.abs(exact[lines])
-            component_scale = 1.0 / np.abs(exact).max(axis=0)
-            for first in range(0, n_trials, plan.batch_trials):
-                trials = range(first, min(first + plan.batch_trials, n_trials))
-                coupled, found = couple_variants(
-                    problem, draw_trials(problem, noise, seed, key, trials), lines, trials,
-                    variants, methods, memory_budget_mb)
-                # axes (series, trial, line, component) -> (series, line, component, trial)
-                error[..., first:trials.stop] = np.moveaxis(
-                    np.abs(coupled - exact[lines]) * scale, 1, -1)
-                magnitude[..., first:trials.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
-                difference = np.maximum(difference, np.max(
-                    np.abs(coupled - coupled[reference]) * component_scale, axis=(1, 2, 3)))
-                if start == 0:  # later chunks filter the same draws again
-                    for kept, per_variant in zip(modes, found):
-                        kept.append(per_variant)
-                bar.update(len(trials))
-            median[:, lines], p95[:, lines] = np.quantile(error, [0.5, 0.95], axis=-1)
-            rms[:, lines] = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
-            ratio[:, :, lines] = np.quantile(magnitude, BAND_QUANTILES, axis=-1)
-    return median, p95, rms, ratio, difference, [np.concatenate(m) for m in modes]
+    for lines, stats in chunks:
+        median[:, lines], p95[:, lines], rms[:, lines] = stats.median, stats.p95, stats.rms
+        ratio[:, :, lines] = stats.ratio
+    difference = np.max([stats.difference for _, stats in chunks], axis=0)
+    return median, p95, rms, ratio, difference, chunks[0][1].modes
+
+
+def run_trial_sets(problem: NoiseProblem, trial_sets: Sequence[TrialSet], backend: Backend,
+                   *, max_lines: int = 0, description: str = "noise"
+                   ) -> list[tuple[np.ndarray, ...]]:
+    """The statistics of every trial set, as :func:`merge_chunks` returns them.
+
+    The tasks, one per (trial set, line chunk), run on ``backend`` with the
+    problem as the shared object; only their statistics come back.
+    """
+    tasks = chunk_tasks(problem, trial_sets, max_lines)
+    results = backend.map(chunk_statistics, problem, tasks, description=description)
+    return [merge_chunks(problem, [(task.lines, results[key]) for key, task in tasks.items()
+                                   if task.trials is trials])
+            for trials in trial_sets]
 
 
 # ------------------------------------------------------- linear propagation
@@ -511,24 +576,6 @@ def variant_baselines(problem: NoiseProblem, variants: Sequence[Variant],
     return found
 
 
-def _variant_statistics(case: str, level: float, n_trials: int, variants: Sequence[Variant],
-                        methods: Sequence[str], outcome: tuple[Any, ...],
-                        linear: np.ndarray | None) -> list[LevelStatistics]:
-    """Split the series statistics of :func:`monte_carlo` by variant."""
-    median, p95, rms, ratio, difference, modes = outcome
-    found, start = [], 0
-    for variant, kept in zip(variants, modes):
-        own = variant.methods(methods)
-        part = slice(start, start + len(own))
-        start = part.stop
-        found.append(LevelStatistics(
-            case, level, n_trials, own, median[part], p95[part], rms[part], ratio[:, part],
-            linear if variant.name == NONE else None,
-            {m: float(d) for m, d in zip(own, difference[part]) if m != "lm-fbs"},
-            variant.name, kept))
-    return found
-
-
 # ----------------------------------------------------------------- the study
 @dataclass
 class NoiseStudyResult:
@@ -574,8 +621,8 @@ def subsystem_resonances(frfs: Sequence[FRF]) -> dict[str, list[float]]:
 
 
 def run_noise_study(problem: NoiseProblem, section: NoiseSection,
-                    natural_frequencies_hz: Sequence[float], *,
-                    progress: bool = True) -> NoiseStudyResult:
+                    natural_frequencies_hz: Sequence[float], *, backend: Backend | None = None,
+                    chunk_lines: int = 0) -> NoiseStudyResult:
     """Run every case and level of ``section`` on ``problem``.
 
     Parameters
@@ -585,8 +632,11 @@ def run_noise_study(problem: NoiseProblem, section: NoiseSection,
         The validated ``[noise]`` config.
     natural_frequencies_hz : sequence of float
         Undamped natural frequencies of the assembly (for the amplification table).
-    progress : bool
-        Show tqdm bars on a terminal.
+    backend : Backend, optional
+        Where the tasks run, one per (case, level, line chunk) (default: in this
+        process, without a progress bar).
+    chunk_lines : int
+        Most lines per task (``compute.chunk_lines``; 0: from the memory budget).
     """
     methods = _ordered_methods(section.methods)
     frfs = problem.assembly.frfs
@@ -594,24 +644,36 @@ def run_noise_study(problem: NoiseProblem, section: NoiseSection,
     names = [frf.name for frf in frfs]
     variants = variants_of(section, names)
     baselines = variant_baselines(problem, variants, section.memory_budget_mb)
-    statistics = []
+    settings, trial_sets = [], []
     for c, case in enumerate(section.cases):
         n_trials = case.trials or section.trials
         for index, level in enumerate(case.levels):
             noise = perturbation(case, level, frfs, interfaces)
             logger.info("noise case %r, level %g: %d trials x %d methods x %d variants",
                         case.label, level, n_trials, len(methods), len(variants))
-            outcome = monte_carlo(
-                problem, noise, seed=section.seed, key=(c, index), n_trials=n_trials,
-                methods=methods, memory_budget_mb=section.memory_budget_mb,
-                batch_trials=section.batch_trials, progress=progress,
-                description=f"{case.label} {level:g}", variants=variants)
-            statistics += _variant_statistics(case.label, float(level), n_trials, variants,
-                                              methods, outcome, linear_rel_std(problem, noise))
-    return NoiseStudyResult(problem, section, [s for s in statistics if s.variant == NONE],
+            settings += [(case.label, float(level))] * len(variants)
+            trial_sets += [TrialSet(noise, section.seed, (c, index), n_trials,
+                                    variant.methods(methods), section.memory_budget_mb,
+                                    section.batch_trials, variant) for variant in variants]
+    statistics = run_trial_sets(problem, trial_sets, backend or LocalBackend(),
+                                max_lines=chunk_lines)
+    levels = [_level_statistics(problem, label, level, trials, outcome)
+              for (label, level), trials, outcome in zip(settings, trial_sets, statistics)]
+    return NoiseStudyResult(problem, section, [s for s in levels if s.variant == NONE],
                             subsystem_resonances(frfs), [float(f) for f in natural_frequencies_hz],
-                            [s for s in statistics if s.variant != NONE], baselines,
+                            [s for s in levels if s.variant != NONE], baselines,
                             {v.name: v.describe(names) for v in variants})
+
+
+def _level_statistics(problem: NoiseProblem, case: str, level: float, trials: TrialSet,
+                      outcome: tuple[np.ndarray, ...]) -> LevelStatistics:
+    """The statistics of one trial set (one variant of one case at one level)."""
+    median, p95, rms, ratio, difference, modes = outcome
+    methods, variant = trials.methods, trials.variant.name
+    return LevelStatistics(
+        case, level, trials.n_trials, methods, median, p95, rms, ratio,
+        linear_rel_std(problem, trials.noise) if variant == NONE else None,
+        {m: float(d) for m, d in zip(methods, difference) if m != "lm-fbs"}, variant, modes)
 
 
 def noise_table(result: NoiseStudyResult) -> pd.DataFrame:

@@ -115,12 +115,12 @@ def _section(*variants, trials=6, **options):
 
 
 def test_variants_leave_the_unfiltered_draws_and_chunking_unchanged(small):
-    plain = run_noise_study(small, _section(), [1.0], progress=False)
+    plain = run_noise_study(small, _section(), [1.0])
     variants = (NoiseVariant(filter="smooth", parameters={"window": 5}),
                 NoiseVariant(name="full-tsvd", regularisation=Regularisation("tsvd", rank=2)))
-    together = run_noise_study(small, _section(*variants), [1.0], progress=False)
-    chunked = run_noise_study(small, _section(*variants, memory_budget_mb=0.05,
-                                              batch_trials=2), [1.0], progress=False)
+    together = run_noise_study(small, _section(*variants), [1.0])
+    chunked = run_noise_study(small, _section(*variants, batch_trials=2), [1.0],
+                              chunk_lines=64)
     np.testing.assert_array_equal(together.levels[0].rel_error_rms, plain.levels[0].rel_error_rms)
     for a, b in zip(together.variants, chunked.variants):
         np.testing.assert_array_equal(a.rel_error_median, b.rel_error_median)
@@ -150,7 +150,7 @@ def test_bad_filter_values_are_config_errors_naming_the_variant(small):
     section = _section(NoiseVariant(filter="smooth", parameters={"window": 4}),
                        NoiseVariant(name="cut", regularisation=Regularisation("tsvd")))
     with pytest.raises(ConfigError) as caught:
-        run_noise_study(small, section, [1.0], progress=False)
+        run_noise_study(small, section, [1.0])
     message = str(caught.value)
     assert "noise.variants[0] ('smooth') on substructure 'body', the clean subsystem: " \
            "smooth: window must be an odd number of lines, got 4" in message
