@@ -48,7 +48,7 @@ DUMMY_MASS_DOFS = {
 OUTPUT_FILES = ("report.html", "frf.parquet", "summary.json")
 #: Written beside OUTPUT_FILES when the study has a [noise] section.
 NOISE_FILE = "noise.parquet"
-#: A sweep writes report.html, summary.json and these (see docs/distributed.md).
+#: A sweep writes report.html, summary.json and these (see the README, "Noise studies and sweeps on a Dask cluster").
 SWEEP_FILE, SWEEP_NOISE_FILE = "sweep.parquet", "sweep_noise.parquet"
 #: Every file a run of any kind writes.
 RUN_FILES = (*OUTPUT_FILES, NOISE_FILE, SWEEP_FILE, SWEEP_NOISE_FILE)
