@@ -109,6 +109,7 @@ class ReportSection:
 NoiseModelName = Literal["proportional", "floor", "calibration", "test-rig"]
 NoisePlacement = Literal["all", "interface", "internal", "substructures"]
 NoiseMethod = Literal["lm-fbs", "jetmundsen", "jetmundsen-measured", "primal"]
+RegularisationMethod = Literal["pinv", "tsvd", "tikhonov"]
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,48 @@ class NoiseCase:
 
 
 @dataclass(frozen=True)
+class Regularisation:
+    """``regularisation``: how LM-FBS solves its interface problem (see
+    :func:`pipeline.coupling.regularise.solve_interface`)."""
+
+    method: RegularisationMethod = _doc("pinv (weighted least squares), tsvd or tikhonov")
+    rank: int | None = _doc("tsvd: singular values kept (or give threshold)", None)
+    threshold: float | None = _doc("tsvd: keep singular values >= threshold * largest", None)
+    alpha: float | None = _doc("tikhonov: parameter relative to the largest singular value",
+                               None)
+    weights: tuple[float, ...] | None = _doc("positive weight per compatibility row", None)
+
+
+@dataclass(frozen=True)
+class NoiseVariant:
+    """``[[noise.variants]]``: a filter or an interface regularisation, on the same draws."""
+
+    name: str = _doc("name in noise.parquet's variant column (default: the filter's name, "
+                     "else the regularisation method)", "")
+    filter: str | None = _doc("a pipeline.filters.FILTERS name: modal, svd, smooth, "
+                              "reciprocal", None)
+    parameters: dict[str, Any] = _doc("keyword parameters of the filter", {})
+    substructures: tuple[str, ...] = _doc("substructures filtered (default: all)", ())
+    regularisation: Regularisation | None = _doc(
+        "regularised LM-FBS interface solve (this variant couples by lm-fbs only)", None)
+
+    @property
+    def label(self) -> str:
+        """The variant's name, else its filter's, else its regularisation method."""
+        return self.name or self.filter or (self.regularisation.method
+                                            if self.regularisation else "")
+
+
+@dataclass(frozen=True)
+class NoiseComparison:
+    """``[noise.comparison]``: where the report compares the variants in numbers."""
+
+    component: tuple[str, str] | None = _doc(
+        "(output, input) compared (default: the first of noise.components)", None)
+    band_hz: tuple[float, float] | None = _doc("band in Hz (default: the whole axis)", None)
+
+
+@dataclass(frozen=True)
 class NoiseSection:
     """``[noise]``: a Monte Carlo noise-injection study (optional)."""
 
@@ -162,6 +205,42 @@ class NoiseSection:
         "(output, input) pairs with statistics (default: report.components)", ())
     memory_budget_mb: float = _doc("bound on the Monte Carlo working arrays, MB", 1024.0)
     batch_trials: int = _doc("trials coupled per batch (0 = from memory_budget_mb)", 0)
+    variants: tuple[NoiseVariant, ...] = _doc(
+        "filters / interface regularisations run on the same draws as unfiltered coupling "
+        "(variant 'none')", ())
+    comparison: NoiseComparison = _doc(
+        "component and band in which the report compares the variants",
+        NoiseComparison())
+
+
+@dataclass(frozen=True)
+class ComputeSection:
+    """``[compute]``: where the tasks of a noise study (and of each sweep point) run."""
+
+    scheduler: str = _doc(
+        "'local' (in-process, Dask not needed), 'tcp://host:port' (a running Dask scheduler) "
+        "or 'local-cluster:N' (start N Dask worker processes for this run); the --scheduler "
+        "option of grcfbs run overrides it", "local")
+    chunk_lines: int = _doc(
+        "frequency lines per task (0 = from noise.memory_budget_mb); results do not depend "
+        "on it, but every line chunk draws its trials' noise again", 0)
+    retries: int = _doc("times Dask reruns a task that raised (a task on a worker that died "
+                        "is rescheduled without counting)", 2)
+    connect_timeout_s: float = _doc("seconds to wait for the scheduler to answer", 10.0)
+    worker_wait_s: float = _doc("seconds the run waits while the cluster has no worker "
+                                "before it fails", 60.0)
+
+
+@dataclass(frozen=True)
+class SweepSection:
+    """``[sweep]``: one study per value of one parameter (optional)."""
+
+    parameter: str = _doc(
+        "the varied config key: a path such as 'study.overrides.K_sf', "
+        "'noise.cases[0].levels[0]' or 'noise.cases[1].test_rig.averages'; short forms: a "
+        "parameter-set name ('K_sf', 'm_d') means study.overrides.<name>, 'noise.level' sets "
+        "the levels of every noise case")
+    values: tuple[float, ...] = _doc("the values, one full study each")
 
 
 @dataclass(frozen=True)
@@ -175,7 +254,11 @@ class StudyConfig:
     reference: ReferenceSection = _doc("exact references")
     report: ReportSection = _doc("report contents")
     noise: NoiseSection | None = _doc("noise-injection study (optional)", None)
+    compute: ComputeSection = _doc("execution backend of the noise study", ComputeSection())
+    sweep: SweepSection | None = _doc("parameter sweep (optional)", None)
     source: Path = field(default=Path("."), metadata={"internal": True})
+    document: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False,
+                                        metadata={"internal": True})
 
     def resolve(self, path: str) -> Path:
         """A path from the config, relative to the config file's folder."""
@@ -187,6 +270,8 @@ def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
     """Convert ``data`` to ``cls`` (a dataclass or type hint), appending problems."""
     if is_dataclass(cls):
         return _parse_dataclass(cls, data, path, problems)
+    if cls is Any:  # checked by whatever consumes it (e.g. a filter's parameters)
+        return data
     origin, args = typing.get_origin(cls), typing.get_args(cls)
     if origin is Literal:
         if data not in args:
@@ -263,16 +348,24 @@ def load_config(path: Path | str) -> StudyConfig:
         raise ConfigError(f"{path}: cannot read the study config: {err.strerror}") from err
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    return config_from_document(document, path)
+
+
+def config_from_document(document: Mapping[str, Any], path: Path) -> StudyConfig:
+    """Validate a parsed TOML document read from ``path``.
+
+    Raises
+    ------
+    ConfigError
+        Every schema problem found, each with its key path.
+    """
     problems: list[str] = []
     config = parse(StudyConfig, document, "", problems)
     if problems:
         raise ConfigError(f"{path}: invalid study config:\n  " + "\n  ".join(problems))
-    return typing.cast(StudyConfig, _with_source(config, path))
-
-
-def _with_source(config: StudyConfig, path: Path) -> StudyConfig:
-    object.__setattr__(config, "source", path.resolve())
-    return config
+    object.__setattr__(config, "source", Path(path).resolve())
+    object.__setattr__(config, "document", document)
+    return typing.cast(StudyConfig, config)
 
 
 def describe(config: StudyConfig) -> Mapping[str, Any]:

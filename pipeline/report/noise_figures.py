@@ -16,7 +16,7 @@ NOISE_COLOURS = {"lm-fbs": STYLES["lm-fbs"]["color"], "jetmundsen": STYLES["jetm
                  "jetmundsen-measured": "#17becf", "primal": "#9467bd"}
 
 
-def _grid(n_panels: int, height: float = 2.0) -> tuple[Figure, list[Axes]]:
+def panel_grid(n_panels: int, height: float = 2.0) -> tuple[Figure, list[Axes]]:
     """A two-column grid of panels with fixed margins (no tight layout: it is slow)."""
     columns = 2 if n_panels > 1 else 1
     rows = int(np.ceil(n_panels / columns))
@@ -29,7 +29,7 @@ def _grid(n_panels: int, height: float = 2.0) -> tuple[Figure, list[Axes]]:
     return figure, list(axes[:n_panels])
 
 
-def _log_panel(ax: Axes, title: str, ylabel: str) -> None:
+def log_panel(ax: Axes, title: str, ylabel: str) -> None:
     """Sparse decade ticks and a major grid: minor log ticks dominate render time."""
     ax.set_yscale("log")
     ax.yaxis.set_major_locator(LogLocator(numticks=5))
@@ -59,7 +59,7 @@ def percentile_bands(frequency: np.ndarray, exact: np.ndarray, bands: np.ndarray
     xlim : (float, float), optional
         Frequency range shown, Hz (the bands are narrow where nothing is amplified).
     """
-    figure, axes = _grid(len(titles))
+    figure, axes = panel_grid(len(titles))
     magnitude = np.abs(exact)
     for c, (ax, name) in enumerate(zip(axes, titles)):
         ax.plot(frequency, magnitude[:, c], color="black", lw=1.6, label="exact")
@@ -70,7 +70,7 @@ def percentile_bands(frequency: np.ndarray, exact: np.ndarray, bands: np.ndarray
                             lw=0, label=f"{method} 5-95 %")
             ax.plot(frequency, bands[1, m, :, c] * magnitude[:, c], color=colour, lw=0.8,
                         ls=(0, (4, 2)) if m else "-")
-        _log_panel(ax, name, "|H| [m/N]")
+        log_panel(ax, name, "|H| [m/N]")
         if xlim is not None:
             ax.set_xlim(*xlim)
     axes[0].legend(fontsize=7, ncol=2)
@@ -92,7 +92,7 @@ def error_versus_frequency(frequency: np.ndarray, rms: np.ndarray, methods: Sequ
     linear : ndarray, shape (n_freq, n_comp), optional
         First-order std of the same quantity for lm-fbs (drawn dashed black).
     """
-    figure, axes = _grid(len(titles))
+    figure, axes = panel_grid(len(titles))
     for c, (ax, name) in enumerate(zip(axes, titles)):
         for m, method in enumerate(methods):
             ax.plot(frequency, rms[m, :, c], color=NOISE_COLOURS.get(method), lw=1.0,
@@ -100,7 +100,7 @@ def error_versus_frequency(frequency: np.ndarray, rms: np.ndarray, methods: Sequ
         if linear is not None:
             ax.plot(frequency, linear[:, c], color="black", lw=0.9, ls=(0, (1, 1)),
                         label="linear (lm-fbs)")
-        _log_panel(ax, name, "RMS rel. error")
+        log_panel(ax, name, "RMS rel. error")
     axes[0].legend(fontsize=7, ncol=2)
     for ax in axes[-2:]:
         ax.set_xlabel("frequency [Hz]")
@@ -133,8 +133,51 @@ def amplification(frequency: np.ndarray, curves: Mapping[str, np.ndarray],
     for i, f in enumerate(assembly_frequencies):
         ax.axvline(f, color="grey", ls=":", lw=1.0,
                    label="assembly natural frequencies" if i == 0 else None)
-    _log_panel(ax, title, "amplification [-]")
+    log_panel(ax, title, "amplification [-]")
     ax.set_xlabel("frequency [Hz]")
     ax.legend(fontsize=7, ncol=3)
     figure.subplots_adjust(left=0.09, right=0.98, bottom=0.13, top=0.92)
+    return figure
+
+
+def variant_comparison(frequency: np.ndarray, exact: np.ndarray,
+                       errors: Mapping[str, np.ndarray], magnitudes: Mapping[str, np.ndarray],
+                       band: tuple[float, float], component: str, title: str) -> Figure:
+    """Every study variant against unfiltered coupling and the exact curve, one component.
+
+    Parameters
+    ----------
+    frequency : ndarray, shape (n_freq,)
+        Hz.
+    exact : ndarray, shape (n_freq,), complex
+        Exact receptance of the component, m/N.
+    errors, magnitudes : mapping of variant name to ndarray, shape (n_freq,)
+        Median over trials of ``|H - H_exact| / |H_exact|`` and of ``|H|`` (m/N);
+        ``none`` (unfiltered) is drawn black.
+    band : (float, float)
+        Comparison band, Hz: shaded on the left, the range of the right panel.
+    component, title : str
+    """
+    figure = Figure(figsize=(9.0, 3.8))
+    left, right = figure.subplots(1, 2)
+    inside = (frequency >= band[0]) & (frequency <= band[1])
+    right.plot(frequency[inside], np.abs(exact[inside]), color="grey", lw=3.0, alpha=0.5,
+               label="exact")
+    for i, name in enumerate(errors):  # none (unfiltered) black and on top
+        style = ({"color": "black", "lw": 1.3, "zorder": 3} if name == "none"
+                 else {"lw": 1.0, "ls": (0, (4, 2)) if i % 2 else "-"})
+        left.plot(frequency, errors[name], label=name, **style)
+        right.plot(frequency[inside], magnitudes[name][inside], label=name, **style)
+    left.axvspan(*band, color="grey", alpha=0.15, lw=0)
+    log_panel(left, f"median relative error, {component}", "median rel. error")
+    right.set_title(f"median |H|, {component}, {band[0]:g}-{band[1]:g} Hz", fontsize=9)
+    right.set_ylabel("|H| [m/N]", fontsize=8)
+    right.grid(True, alpha=0.3)
+    for ax in (left, right):
+        ax.set_xlabel("frequency [Hz]")
+        ax.tick_params(labelsize=7)
+    left.legend(fontsize=7, ncol=2)
+    right.legend(fontsize=7, ncol=2)
+    figure.suptitle(title, fontsize=10)
+    figure.subplots_adjust(left=0.08, right=0.98, bottom=0.14, top=0.84, wspace=0.25)
     return figure
