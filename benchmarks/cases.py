@@ -40,11 +40,12 @@ from pipeline.coupling import couple, couple_chunks
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.methods import coupled_values
 from pipeline.frf import FRF
+from pipeline.compute import LocalBackend
 from pipeline.config import NoiseSection
 from pipeline.models import half_car
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
 from pipeline.noise import Perturbation, Proportional, placement_masks
-from pipeline.noise_study import NOISE_METHODS, NoiseProblem, monte_carlo
+from pipeline.noise_study import NOISE_METHODS, NoiseProblem, TrialSet, run_trial_sets
 
 #: A result passes its check below this error (relative to each component's peak).
 TOLERANCE = 1e-9
@@ -270,13 +271,14 @@ class TwoSubsystems:
 
 # ------------------------------------------------------------ Monte Carlo
 class NoiseStudy:
-    """The half-car noise study (``pipeline.noise_study.monte_carlo``), end to end.
+    """The half-car noise study (``pipeline.noise_study.run_trial_sets``), end to end.
 
     ``n_trials`` draws of 1 % proportional noise on every entry of the body and
     suspension, coupled by the four study methods on the same draws and reduced
     to the study's statistics of all 16 components, with the study's default
-    memory budget.  ``pipeline`` lets the study batch the trials (its default,
-    ``batch_trials=0``); ``loop`` runs the same code one trial per batch.
+    memory budget, on the in-process backend.  ``pipeline`` lets the study batch the
+    trials (its default, ``batch_trials=0``); ``loop`` runs the same code one trial
+    per batch.
     """
 
     MEMORY_BUDGET_MB = NoiseSection.memory_budget_mb
@@ -296,15 +298,15 @@ class NoiseStudy:
         return {"pipeline": lambda: self._run(0), "loop": lambda: self._run(1)}
 
     def _run(self, batch_trials: int) -> tuple[np.ndarray, ...]:
-        return monte_carlo(self.problem, self.noise, seed=6, key=(0, 0), n_trials=self.n_trials,
-                           methods=NOISE_METHODS, memory_budget_mb=self.MEMORY_BUDGET_MB,
-                           batch_trials=batch_trials)
+        trials = TrialSet(self.noise, 6, (0, 0), self.n_trials, NOISE_METHODS,
+                          self.MEMORY_BUDGET_MB, batch_trials)
+        return run_trial_sets(self.problem, [trials], LocalBackend())[0]
 
     def check(self, result: tuple[np.ndarray, ...]) -> float:
         """Noise-free coupling against the car, and the largest difference between
         ``lm-fbs``, ``jetmundsen-measured`` and ``primal`` on the same draws (the
         three are the same maths; ``jetmundsen`` assumes reciprocity and differs)."""
-        difference = result[-1]
+        difference = result[4]  # median, p95, rms, ratio, max_difference, modes
         same = [NOISE_METHODS.index(m) for m in ("lm-fbs", "jetmundsen-measured", "primal")]
         return max(self.kernel.check_clean(), float(difference[same].max()))
 

@@ -53,7 +53,7 @@ CASES: dict[str, tuple[Any, Any, int, str]] = {
     "L-reduced": (Size(400, 12, 1000, reduced=4), Size(100, 12, 100, reduced=4), 5,
                   "as L, output 8 DoFs x 8 DoFs (couple)"),
     "MC": ((1000, 3000), (10, 300), 3,
-           "the half-car noise study (pipeline.noise_study.monte_carlo): 1 % proportional "
+           "the half-car noise study (pipeline.noise_study.run_trial_sets): 1 % proportional "
            "noise, four methods, statistics of 16 components"),
     "MC-kernel": ((1000, 3000), (20, 300), 3,
                   "its coupling kernel alone: coupled_values on trials x lines, lm-fbs + "
