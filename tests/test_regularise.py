@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
 from pipeline.coupling import couple
 from pipeline.coupling.regularise import solve_interface
 from pipeline.errors import DimensionError
+from pipeline.models import half_car
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
 
 
@@ -162,3 +165,54 @@ def test_close_sensors_blow_up_the_condition_number_and_regularisation_cures_it(
     # the price: on exact data the truncation costs far less than the noise it removes
     biased = rms_relative_error(lm_fbs(y_a.values, y_b.values, method="tsvd", rank=1)[0], truth)
     assert biased < 0.1 * plain
+
+
+# ------------------------------------------------- couple(..., regularisation=...)
+def noisy_subsystems(seed: int) -> list:
+    """The 2 mm sensor pair and the flange with 1 % proportional noise, as FRFs."""
+    part, flange, _ = subsystems(gap=0.002)
+    rng = np.random.default_rng(seed)
+    return [y.with_values(y.values * (1 + 0.01 * random_complex(rng, *y.shape) / np.sqrt(2)))
+            for y in (part.frf(FREQUENCY), flange.frf(FREQUENCY))]
+
+
+@pytest.mark.parametrize("options", [{"method": "tsvd", "rank": 1},
+                                     {"method": "tikhonov", "alpha": 1e-2}])
+def test_couple_regularises_only_when_asked_and_reports_the_truncation_per_line(options):
+    noisy = noisy_subsystems(2011)
+    result = couple(noisy, PAIRS, outputs=OUT, inputs=OUT, regularisation=options)
+    expected, info = lm_fbs(noisy[0].values, noisy[1].values, **options)
+    np.testing.assert_allclose(result.values, expected, rtol=1e-9)
+    for key, name in (("condition", "interface_condition_number"), ("rank", "interface_rank"),
+                      ("effective_condition", "interface_effective_condition")):
+        assert result.metadata[name].shape == FREQUENCY.shape
+        np.testing.assert_allclose(result.metadata[name], info[key], rtol=1e-9)
+    assert result.metadata["regularisation"] == options
+    chunked = couple(noisy, PAIRS, outputs=OUT, inputs=OUT, regularisation=options,
+                     memory_budget_mb=0.001)                          # one line per chunk
+    np.testing.assert_allclose(chunked.values, result.values, rtol=1e-12)
+    plain = couple(noisy, PAIRS, outputs=OUT, inputs=OUT)
+    assert "interface_rank" not in plain.metadata
+    assert np.abs(plain.values - result.values).max() > 1e-3 * np.abs(plain.values).max()
+
+
+def test_couple_with_an_untruncated_pseudo_inverse_is_lm_fbs(paper, axis):
+    frfs = [half_car.body(paper).frf(axis), half_car.suspension(paper).frf(axis)]
+    pairs = [("u1", "u1b"), ("u2", "u2b")]
+    pinv = couple(frfs, pairs, regularisation={"method": "pinv"})
+    np.testing.assert_allclose(pinv.values, couple(frfs, pairs).values, rtol=1e-9, atol=1e-20)
+    np.testing.assert_array_equal(pinv.metadata["interface_rank"], 2)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"method": "jetmundsen", "regularisation": {"method": "tsvd", "rank": 1}},
+     "regularisation applies to the LM-FBS interface solve; use method='lm-fbs'"),
+    ({"regularisation": {"method": "solve"}},
+     "regularisation['method'] must be one of ('pinv', 'tsvd', 'tikhonov'), got 'solve'; "
+     "leave regularisation out for the plain solve"),
+    ({"regularisation": {"method": "tsvd"}}, "method 'tsvd' needs exactly one of rank or "
+                                             "threshold"),
+])
+def test_couple_refuses_regularisation_it_cannot_apply(kwargs, message):
+    with pytest.raises(DimensionError, match=re.escape(message)):
+        couple(noisy_subsystems(1), PAIRS, outputs=OUT, inputs=OUT, **kwargs)

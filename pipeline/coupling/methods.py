@@ -13,11 +13,13 @@ from __future__ import annotations
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from pipeline.coupling.assembly import Assembly, Bushing, Pair
 from pipeline.coupling.kernels import SINGULAR, Coupling, couple_batch
+from pipeline.coupling.regularise import REGULARISING, regularised_values
 from pipeline.errors import (DimensionError, IllConditionedInterfaceWarning,
                              SingularInterfaceError)
 from pipeline.frf import FRF
@@ -26,6 +28,9 @@ METHODS = ("lm-fbs", "jetmundsen")
 #: Interface condition number above which a warning is issued.
 ILL_CONDITIONED = 1e8
 DEFAULT_MEMORY_BUDGET_MB = 512.0
+#: Per-line results of a regularised interface solve kept in the coupled FRF's metadata.
+REGULARISATION_INFO = ("condition", "rank", "effective_condition")
+_ITEM = np.dtype(np.complex128).itemsize
 
 
 def couple(
@@ -37,6 +42,7 @@ def couple(
     inputs: Sequence[str] | None = None,
     interface_compliance: Mapping[Pair, Bushing] | None = None,
     memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
+    regularisation: Mapping[str, Any] | None = None,
 ) -> FRF:
     """Couple free substructure receptances at interface DoF pairs.
 
@@ -61,12 +67,30 @@ def couple(
         Flexible interfaces; pairs not listed are rigid.
     memory_budget_mb : float
         Bound on the working arrays besides the result, in MB.
+    regularisation : mapping, optional
+        Opt-in regularised interface solve, LM-FBS only (never applied unless
+        given): keyword arguments of
+        :func:`pipeline.coupling.regularise.solve_interface`, ``method`` one of
+        ``"pinv"`` (weighted least squares), ``"tsvd"`` (with ``rank`` or
+        ``threshold``), ``"tikhonov"`` (with ``alpha``), optionally ``weights``;
+        e.g. ``{"method": "tsvd", "rank": 1}``.  Default: ``solve``, no
+        regularisation.
 
     Returns
     -------
     FRF
         Coupled receptance, shape (n_freq, n_outputs, n_inputs).  Its metadata
-        holds ``interface_condition_number``, shape (n_freq,).
+        holds ``interface_condition_number``, shape (n_freq,); with
+        ``regularisation`` also ``interface_rank`` (singular values kept per
+        line; Tikhonov: the effective rank), ``interface_effective_condition``
+        (condition number of the regularised interface operator per line), both
+        shape (n_freq,), and ``regularisation`` (the options).
+
+    Raises
+    ------
+    DimensionError
+        ``regularisation`` with Jetmundsen's method, without a regularising
+        method, or with options :func:`solve_interface` refuses.
 
     See Also
     --------
@@ -96,8 +120,12 @@ def couple(
         for lines, values, condition in couple_chunks(frfs, pairs):
             sink[lines] = values
     """
+    if regularisation is not None:
+        _check_regularisation(method, regularisation)
     step = _last_step(frfs, interfaces, method, outputs, inputs, interface_compliance,
                       memory_budget_mb)
+    if regularisation is not None:
+        return _regularised(step, regularisation, memory_budget_mb)
     return _coupled(step, memory_budget_mb)
 
 
@@ -314,6 +342,39 @@ def _coupled(step: _Step, memory_budget_mb: float) -> FRF:
     _warn_ill_conditioned(condition, step.frequency, step.assembly.pairs, stacklevel=4)
     return FRF(step.frequency, values, *step.labels, name=step.name,
                metadata={"interface_condition_number": condition})
+
+
+def _check_regularisation(method: str, options: Mapping[str, Any]) -> None:
+    if method != "lm-fbs":
+        raise DimensionError(f"regularisation applies to the LM-FBS interface solve; use "
+                             f"method='lm-fbs' (got {method!r}) or leave regularisation out")
+    if options.get("method") not in REGULARISING:
+        raise DimensionError(f"regularisation['method'] must be one of {REGULARISING}, got "
+                             f"{options.get('method')!r}; leave regularisation out for the "
+                             "plain solve")
+
+
+def _regularised(step: _Step, options: Mapping[str, Any], memory_budget_mb: float) -> FRF:
+    """LM-FBS with :func:`regularised_values`, in frequency chunks within the budget."""
+    n_lines, n_out, n_in = step.frequency.size, len(step.outputs), len(step.inputs)
+    k = len(step.assembly.pairs)
+    per_line = _ITEM * (2 * n_out * n_in + 2 * n_out * k + 4 * k * n_in + 3 * k * k)
+    size = int(max(1, min(n_lines, memory_budget_mb * 1e6 // per_line)))
+    values = np.empty((n_lines, n_out, n_in), dtype=np.complex128)
+    info = {key: np.empty(n_lines) for key in REGULARISATION_INFO}
+    for start in range(0, n_lines, size):
+        lines = slice(start, min(start + size, n_lines))
+        values[lines], found = regularised_values(
+            step.assembly, [block[lines] for block in step.blocks()], step.outputs,
+            step.inputs, **options)
+        for key, per_line_info in info.items():
+            per_line_info[lines] = found[key]
+    _warn_ill_conditioned(info["effective_condition"], step.frequency, step.assembly.pairs,
+                          stacklevel=4)
+    return FRF(step.frequency, values, *step.labels, name=step.name, metadata={
+        "interface_condition_number": info["condition"], "interface_rank": info["rank"],
+        "interface_effective_condition": info["effective_condition"],
+        "regularisation": dict(options)})
 
 
 def _check_singular(condition: np.ndarray, frequency: np.ndarray, pairs: tuple[Pair, ...]

@@ -40,6 +40,8 @@ from pipeline.errors import DimensionError
 
 Method = Literal["solve", "pinv", "tsvd", "tikhonov"]
 METHODS = ("solve", "pinv", "tsvd", "tikhonov")
+#: The methods that regularise (``"solve"`` is the plain LM-FBS solve).
+REGULARISING = ("pinv", "tsvd", "tikhonov")
 
 
 def solve_interface(
