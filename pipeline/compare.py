@@ -25,13 +25,6 @@ def relative_error(frf: FRF, reference: FRF) -> np.ndarray:
     return np.abs(aligned.values - reference.values) / scale
 
 
-def pointwise_relative_error(frf: FRF, reference: FRF) -> np.ndarray:
-    """``|H - H_ref| / |H_ref|`` per line and component, shape (n_freq, n_out, n_in)."""
-    frf.require_same_axis(reference)
-    aligned = frf.select(reference.outputs, reference.inputs)
-    return np.abs(aligned.values - reference.values) / np.abs(reference.values)
-
-
 def peaks(frequency: np.ndarray, values: np.ndarray, *, prominence_db: float = 3.0
           ) -> tuple[np.ndarray, np.ndarray]:
     """Resonance peaks and anti-resonance dips of one FRF component.
