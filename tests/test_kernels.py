@@ -243,12 +243,13 @@ def test_closed_form_condition_number_of_singular_matrices_is_infinite(k):
     assert kernels.condition_number(rank_one)[0] == np.inf
 
 
-@pytest.mark.parametrize("k", [1, 2, 4])
-def test_interface_solve_matches_numpy(k):
+@pytest.mark.parametrize("k, m", [(1, 5), (2, 5), (4, 3), (4, 5), (20, 180)])
+def test_interface_solve_matches_numpy(k, m):
+    """Closed forms (k <= 2), LU solve (m < k) and the inverse (m >= k) alike."""
     rng = np.random.default_rng(10 + k)
     matrices = rng.standard_normal((300, k, k)) + 1j * rng.standard_normal((300, k, k))
     matrices[:100] *= np.logspace(0, -6, k)  # condition numbers up to ~1e6
-    rhs = rng.standard_normal((300, k, 5)) + 1j * rng.standard_normal((300, k, 5))
+    rhs = rng.standard_normal((300, k, m)) + 1j * rng.standard_normal((300, k, m))
     solved = kernels.interface_solve(matrices, rhs)
     residual = np.abs(matrices @ solved - rhs).max(axis=(1, 2))
     scale = np.abs(matrices).max(axis=(1, 2)) * np.abs(solved).max(axis=(1, 2))
