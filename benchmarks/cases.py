@@ -20,8 +20,10 @@ dense
 floor
     One copy of the subsystem blocks into the output plus one write of the rest
     of the output (zeros): the memory-bandwidth floor of any coupling.
-loop (MC)
-    The same maths as the kernel in plain numpy, one Python iteration per trial.
+loop (MC, MC-kernel)
+    The same maths in plain numpy, one Python iteration per trial.
+one-trial-batches (MC)
+    The study's own code with one trial per batch (``batch_trials=1``).
 loop-couple (MC)
     :func:`pipeline.couple` on labelled FRFs, one Python iteration per trial.
 """
@@ -45,7 +47,8 @@ from pipeline.config import NoiseSection
 from pipeline.models import half_car
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
 from pipeline.noise import Perturbation, Proportional, placement_masks
-from pipeline.noise_study import NOISE_METHODS, NoiseProblem, TrialSet, run_trial_sets
+from pipeline.noise_study import (BAND_QUANTILES, NOISE_METHODS, STORE_DTYPE, NoiseProblem,
+                                  TrialSet, run_trial_sets, trial_generator)
 
 #: A result passes its check below this error (relative to each component's peak).
 TOLERANCE = 1e-9
@@ -277,11 +280,15 @@ class NoiseStudy:
     suspension, coupled by the four study methods on the same draws and reduced
     to the study's statistics of all 16 components, with the study's default
     memory budget, on the in-process backend.  ``pipeline`` lets the study batch the
-    trials (its default, ``batch_trials=0``); ``loop`` runs the same code one trial
-    per batch.
+    trials (its default, ``batch_trials=0``), ``one-trial-batches`` runs the same
+    code one trial per batch, and ``loop`` is the same maths written plainly with
+    one Python iteration per trial (:meth:`loop`).
     """
 
     MEMORY_BUDGET_MB = NoiseSection.memory_budget_mb
+    SEED, KEY = 6, (0, 0)
+    #: Lines at which every variant's statistics are checked against :meth:`loop`.
+    CHECK_LINES = 40
 
     def __init__(self, n_trials: int, n_lines: int, level: float = 0.01) -> None:
         kernel = HalfCarNoise(1, n_lines)
@@ -292,23 +299,65 @@ class NoiseStudy:
             tuple((o, i) for o in dofs for i in dofs))
         self.noise = Perturbation((Proportional(level),), placement_masks(
             kernel.frfs, kernel.PAIRS, "all"))
+        self.check_at = np.unique(np.linspace(0, n_lines - 1, self.CHECK_LINES).astype(int))
+        self._reference: tuple[np.ndarray, ...] | None = None
 
     def variants(self) -> dict[str, Callable[[], Any]]:
-        """pipeline (batched trials) and loop (one trial per batch)."""
-        return {"pipeline": lambda: self._run(0), "loop": lambda: self._run(1)}
+        """pipeline (batched trials), one-trial-batches and the plain per-trial loop."""
+        return {"pipeline": lambda: self._run(0), "one-trial-batches": lambda: self._run(1),
+                "loop": self.loop}
 
     def _run(self, batch_trials: int) -> tuple[np.ndarray, ...]:
-        trials = TrialSet(self.noise, 6, (0, 0), self.n_trials, NOISE_METHODS,
+        trials = TrialSet(self.noise, self.SEED, self.KEY, self.n_trials, NOISE_METHODS,
                           self.MEMORY_BUDGET_MB, batch_trials)
         return run_trial_sets(self.problem, [trials], LocalBackend())[0]
 
+    def loop(self, lines: slice | np.ndarray = slice(None)) -> tuple[np.ndarray, ...]:
+        """The study's maths in plain numpy, one Python iteration per trial.
+
+        Per trial: the study's draw (same generator, same numbers), the four
+        methods by their textbook formulas (``np.linalg.solve`` of the interface
+        for lm-fbs and both Jetmundsen forms, ``np.linalg.inv`` of the
+        substructure and assembled impedances for primal), the errors of the 16
+        components; then ``np.quantile`` and the RMS over trials, as
+        :func:`run_trial_sets` returns them (``modes`` empty).
+        """
+        exact = self.problem.exact_components()
+        scale, component_scale = 1.0 / np.abs(exact[lines]), 1.0 / np.abs(exact).max(axis=0)
+        n_lines = scale.shape[0]
+        error = np.empty((len(NOISE_METHODS), self.n_trials, n_lines, 16), STORE_DTYPE)
+        magnitude = np.empty_like(error)
+        difference = np.zeros(len(NOISE_METHODS))
+        for trial in range(self.n_trials):
+            body, suspension = (block[lines] for block in self.noise.draw(
+                self.problem.blocks, self.problem.frequency,
+                trial_generator(self.SEED, *self.KEY, trial)))
+            coupled = np.stack([self.kernel.plain(body, suspension, method)
+                                for method in NOISE_METHODS]).reshape(-1, n_lines, 16)
+            error[:, trial] = np.abs(coupled - exact[lines]) * scale
+            magnitude[:, trial] = np.abs(coupled) * scale
+            difference = np.maximum(difference, np.max(
+                np.abs(coupled - coupled[:1]) * component_scale, axis=(1, 2)))
+        median, p95 = np.quantile(error, [0.5, 0.95], axis=1)
+        rms = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=1))
+        ratio = np.quantile(magnitude, BAND_QUANTILES, axis=1)
+        return median, p95, rms, ratio, difference, np.zeros((self.n_trials, 0), np.int64)
+
     def check(self, result: tuple[np.ndarray, ...]) -> float:
-        """Noise-free coupling against the car, and the largest difference between
-        ``lm-fbs``, ``jetmundsen-measured`` and ``primal`` on the same draws (the
-        three are the same maths; ``jetmundsen`` assumes reciprocity and differs)."""
-        difference = result[4]  # median, p95, rms, ratio, max_difference, modes
+        """Largest of: the noise-free coupling against the car (both implementations);
+        the differences between ``lm-fbs``, ``jetmundsen-measured`` and ``primal``
+        on the same draws (the same maths; ``jetmundsen`` assumes reciprocity and
+        differs); and the statistics at :attr:`CHECK_LINES` lines against
+        :meth:`loop`, relative to their size (float32 errors: ~1e-7)."""
+        if self._reference is None:
+            self._reference = self.loop(self.check_at)
+        median, p95, rms, ratio, difference, _ = result
         same = [NOISE_METHODS.index(m) for m in ("lm-fbs", "jetmundsen-measured", "primal")]
-        return max(self.kernel.check_clean(), float(difference[same].max()))
+        found = [self.kernel.check_clean(), float(difference[same].max())]
+        for value, expected in zip((median, p95, rms, ratio), self._reference):
+            value = value[..., self.check_at, :]
+            found.append(float((np.abs(value - expected) / np.abs(expected).max()).max()))
+        return max(found)
 
 
 class HalfCarNoise:
@@ -395,6 +444,20 @@ class HalfCarNoise:
         uncoupled[:, :2, :2] = body
         uncoupled[:, 2:, 2:] = suspension[:, 2:, 2:]
         return uncoupled - columns @ np.linalg.solve(interface, rows), np.linalg.cond(interface)
+
+    @staticmethod
+    def plain(body: np.ndarray, suspension: np.ndarray, method: str) -> np.ndarray:
+        """Coupled ``u1..u4`` of one trial by one study method's textbook formula.
+
+        ``primal`` sums the impedances ``inv(Y_body)`` (on u1, u2) and
+        ``inv(Y_suspension)`` (u1b = u1, u2b = u2, u3, u4) and inverts the sum; the
+        other methods are :meth:`_trial` with measured or transposed rows.
+        """
+        if method != "primal":
+            return HalfCarNoise._trial(body, suspension, method == "jetmundsen")[0]
+        impedance = np.linalg.inv(suspension)
+        impedance[:, :2, :2] += np.linalg.inv(body)
+        return np.linalg.inv(impedance)
 
     def floor(self) -> list[np.ndarray]:
         """Per method: one copy of the needed blocks, one write of the output."""
