@@ -51,8 +51,22 @@ OVERSAMPLING = 2.56
 
 def complex_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     """Circular complex standard normal numbers, ``E|z|^2 = 1``, of the given shape."""
-    pairs = rng.standard_normal(tuple(shape) + (2,))  # (real, imaginary) adjacent
-    return pairs.view(np.complex128)[..., 0] * np.sqrt(0.5)
+    return complex_normal_trials([rng], shape)[0]
+
+
+def complex_normal_trials(rngs: Sequence[np.random.Generator], shape: tuple[int, ...]
+                          ) -> np.ndarray:
+    """:func:`complex_normal` of each generator, stacked: shape ``(len(rngs),) + shape``.
+
+    Each generator fills its own slice in place, so the numbers are those of one
+    :func:`complex_normal` call per generator.
+    """
+    pairs = np.empty((len(rngs),) + tuple(shape) + (2,))  # (real, imaginary) adjacent
+    for rng, part in zip(rngs, pairs):
+        rng.standard_normal(out=part)
+    values = pairs.view(np.complex128)[..., 0]
+    values *= np.sqrt(0.5)
+    return values
 
 
 class NoiseModel(ABC):
@@ -79,6 +93,25 @@ class NoiseModel(ABC):
         ndarray, shape (n_freq, n_out, n_in), complex
         """
 
+    def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
+                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        """Noisy copies for a batch of trials, each drawing from its own generator.
+
+        Parameters
+        ----------
+        values : ndarray, shape (n_freq, n_out, n_in) or (n_trials, n_freq, n_out, n_in)
+            Receptance in m/N, the same for every trial or one per trial.
+        frequency : ndarray, shape (n_freq,)
+        rngs : sequence of numpy.random.Generator
+            One per trial; each draws what :meth:`perturb` would.
+
+        Returns
+        -------
+        ndarray, shape (n_trials, n_freq, n_out, n_in), complex
+        """
+        return np.stack([self.perturb(values if values.ndim == 3 else values[t], frequency,
+                                      rng) for t, rng in enumerate(rngs)])
+
     def variance(self, values: np.ndarray) -> np.ndarray | None:
         """``E|dY_ij|^2`` per line and entry, shape (n_freq, n_out, n_in), in (m/N)^2.
 
@@ -96,7 +129,12 @@ class Proportional(NoiseModel):
 
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:
-        return values + self.level * np.abs(values) * complex_normal(rng, values.shape)
+        return self.perturb_trials(values, frequency, [rng])[0]
+
+    def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
+                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        return values + self.level * np.abs(values) * complex_normal_trials(rngs,
+                                                                            values.shape[-3:])
 
     def variance(self, values: np.ndarray) -> np.ndarray:
         return (self.level * np.abs(values)) ** 2
@@ -113,7 +151,11 @@ class Floor(NoiseModel):
 
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:
-        return values + self._std(values) * complex_normal(rng, values.shape)
+        return self.perturb_trials(values, frequency, [rng])[0]
+
+    def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
+                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        return values + self._std(values) * complex_normal_trials(rngs, values.shape[-3:])
 
     def variance(self, values: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self._std(values) ** 2, values.shape)
@@ -422,11 +464,29 @@ class Perturbation:
         -------
         list of ndarray, each shape (n_freq, n_out_s, n_in_s)
         """
+        return [block[0] for block in self.draw_trials(blocks, frequency, [rng])]
+
+    def draw_trials(self, blocks: Sequence[np.ndarray], frequency: np.ndarray,
+                    rngs: Sequence[np.random.Generator]) -> list[np.ndarray]:
+        """The noisy blocks of a batch of trials, the same numbers as :meth:`draw` per trial.
+
+        Parameters
+        ----------
+        blocks : sequence of ndarray, each shape (n_freq, n_out_s, n_in_s)
+            Clean receptances, m/N.
+        frequency : ndarray, shape (n_freq,)
+        rngs : sequence of numpy.random.Generator
+            One generator per trial.
+
+        Returns
+        -------
+        list of ndarray, each shape (n_trials, n_freq, n_out_s, n_in_s)
+        """
         noisy = []
         for block, mask in zip(blocks, self.masks):
             values = block
             for model in self.models:
-                values = model.perturb(values, frequency, rng)
+                values = model.perturb_trials(values, frequency, rngs)
             values = np.where(mask, values, block)
             noisy.append(make_reciprocal(values) if self.reciprocal else values)
         return noisy

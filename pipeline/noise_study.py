@@ -218,26 +218,38 @@ class LevelStatistics:
 def draw_trials(problem: NoiseProblem, noise: Perturbation, seed: int,
                 key: tuple[int, int], trials: range) -> list[np.ndarray]:
     """Noisy blocks of a batch of trials, each shape (n_trials, n_freq, n_out_s, n_in_s)."""
-    draws = [noise.draw(problem.blocks, problem.frequency, trial_generator(seed, *key, t))
-             for t in trials]
-    return [np.stack(parts) for parts in zip(*draws)]
+    return noise.draw_trials(problem.blocks, problem.frequency,
+                             [trial_generator(seed, *key, t) for t in trials])
 
 
 def couple_all(problem: NoiseProblem, blocks: Sequence[np.ndarray], methods: Sequence[str],
                memory_budget_mb: float) -> np.ndarray:
-    """Every method on the same blocks: components, shape (n_methods, ..., n_freq, n_comp).
+    """Every method on the same blocks: shape (n_methods, n_comp, ..., n_freq).
 
     Three independent implementations: the dual kernel (``lm-fbs``), eq. 10
     blockwise (both Jetmundsen variants, from one solve) and the primal assembly.
+    Components come first so that each is one contiguous run over trials x lines.
     """
     args = (problem.assembly, blocks, problem.outputs, problem.inputs)
     variants = [m for m in methods if m in JETMUNDSEN_ROWS]
     coupled = dict(zip(variants, jetmundsen_values(
         *args, row_blocks=[JETMUNDSEN_ROWS[m] for m in variants],
         memory_budget_mb=memory_budget_mb))) if variants else {}
+    found = None
+    for m, method in enumerate(methods):
+        values = coupled.pop(method) if method in coupled else COUPLERS[method](
+            *args, memory_budget_mb)
+        if found is None:
+            found = np.empty((len(methods), len(problem.components)) + values.shape[:-2],
+                             dtype=np.complex128)
+        found[m] = components_first(problem, values)
+    return found
+
+
+def components_first(problem: NoiseProblem, values: np.ndarray) -> np.ndarray:
+    """The problem's components of ``values`` (..., n_outputs, n_inputs): (n_comp, ...)."""
     rows, cols = problem.component_index()
-    return np.stack([(coupled[m] if m in coupled else COUPLERS[m](*args, memory_budget_mb))
-                     [..., rows, cols] for m in methods])
+    return np.moveaxis(values, (-2, -1), (0, 1))[rows, cols]
 
 
 def couple_variant(problem: NoiseProblem, blocks: Sequence[np.ndarray], variant: Variant,
@@ -247,7 +259,7 @@ def couple_variant(problem: NoiseProblem, blocks: Sequence[np.ndarray], variant:
 
     Returns
     -------
-    components : ndarray, shape (n_variant_methods, ..., n_freq, n_comp), complex
+    components : ndarray, shape (n_variant_methods, n_comp, ..., n_freq), complex
     info : mapping or None
         Per line, what the regularised interface solve kept (``condition``,
         ``rank``, ``effective_condition``); None without regularisation.
@@ -256,8 +268,7 @@ def couple_variant(problem: NoiseProblem, blocks: Sequence[np.ndarray], variant:
         return couple_all(problem, blocks, variant.methods(methods), memory_budget_mb), None
     values, info = regularised_values(problem.assembly, blocks, problem.outputs,
                                       problem.inputs, **variant.regularisation)
-    rows, cols = problem.component_index()
-    return values[None, ..., rows, cols], info
+    return components_first(problem, values)[None], info
 
 
 @dataclass(frozen=True)
@@ -380,12 +391,12 @@ def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
     """
     trials, lines = task.trials, task.lines
     methods, n_trials = trials.methods, trials.n_trials
-    exact = problem.exact_components()
+    exact = problem.exact_components().T                       # (component, line)
+    peak = np.abs(exact).max(axis=1)
     n_lines = lines.stop - lines.start
-    error = np.empty((len(methods), n_lines, len(problem.components), n_trials), STORE_DTYPE)
+    # (method, component, line, trial): each line's trials contiguous for the sort
+    error = np.empty((len(methods), len(problem.components), n_lines, n_trials), STORE_DTYPE)
     magnitude = np.empty_like(error)
-    scale = 1.0 / np.abs(exact[lines])
-    component_scale = 1.0 / np.abs(exact).max(axis=0)
     difference = np.zeros(len(methods))
     modes = []
     for first in range(0, n_trials, task.batch_trials):
@@ -396,15 +407,78 @@ def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
         coupled = couple_variant(problem, [b[:, lines] for b in blocks], trials.variant,
                                  methods, trials.memory_budget_mb)[0]
         modes.append(found)
-        # axes (method, trial, line, component) -> (method, line, component, trial)
-        error[..., first:batch.stop] = np.moveaxis(np.abs(coupled - exact[lines]) * scale, 1, -1)
-        magnitude[..., first:batch.stop] = np.moveaxis(np.abs(coupled) * scale, 1, -1)
-        difference[1:] = np.maximum(difference[1:], np.max(
-            np.abs(coupled[1:] - coupled[:1]) * component_scale, axis=(1, 2, 3)))
-    median, p95 = np.quantile(error, [0.5, 0.95], axis=-1)
+        _store_errors(coupled, exact[:, lines], peak, (error, magnitude, difference),
+                      slice(first, batch.stop))
     rms = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
-    ratio = np.quantile(magnitude, BAND_QUANTILES, axis=-1)
+    median, p95 = sorted_quantiles(error, (0.5, 0.95))
+    ratio = sorted_quantiles(magnitude, BAND_QUANTILES)
+    median, p95, rms, ratio = (np.swapaxes(a, -1, -2) for a in (median, p95, rms, ratio))
     return ChunkStatistics(median, p95, rms, ratio, difference, np.concatenate(modes))
+
+
+def _store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
+                  into: tuple[np.ndarray, np.ndarray, np.ndarray], trials: slice) -> None:
+    """Write one batch's relative errors and magnitude ratios, update the differences.
+
+    Parameters
+    ----------
+    coupled : ndarray, shape (n_methods, n_comp, n_batch, n_lines), complex
+    exact : ndarray, shape (n_comp, n_lines), complex
+        ``H_exact`` on the chunk's lines.
+    peak : ndarray, shape (n_comp,)
+        ``max_f |H_exact|`` over the whole axis.
+    into : (error, magnitude, difference)
+        The chunk's stores, shape (n_methods, n_comp, n_lines, n_trials) (float32),
+        and the largest ``|H_m - H_first| / max_f |H_exact|`` per method so far.
+    trials : slice
+        The batch's trials.
+
+    One component at a time, so that the temporaries stay in cache.
+    """
+    error, magnitude, difference = into
+    for c, (clean, reference) in enumerate(zip(exact, coupled[0])):
+        scale = 1.0 / np.abs(clean)
+        for m, values in enumerate(coupled[:, c]):                       # (trial, line)
+            np.multiply(np.abs(values - clean), scale, out=error[m, c, :, trials].T,
+                        casting="same_kind")
+            np.multiply(np.abs(values), scale, out=magnitude[m, c, :, trials].T,
+                        casting="same_kind")
+            if m:
+                difference[m] = max(difference[m],
+                                    np.max(np.abs(values - reference)) / peak[c])
+
+
+def sorted_quantiles(values: np.ndarray, quantiles: Sequence[float]) -> np.ndarray:
+    """``np.quantile(values, quantiles, axis=-1)`` (method 'linear'), bitwise, by sorting.
+
+    One in-place sort of the last (contiguous) axis, which numpy runs with SIMD
+    sorting networks, replaces ``np.quantile``'s partition around four or six
+    indices (about 9x slower on 1000 float32 values per row).
+
+    Parameters
+    ----------
+    values : ndarray, shape (..., n)
+        Sorted in place along the last axis.
+    quantiles : sequence of float
+        In [0, 1].
+
+    Returns
+    -------
+    ndarray, shape (len(quantiles), ...), float64
+    """
+    values.sort(axis=-1)
+    n = values.shape[-1]
+    found = []
+    for q in quantiles:
+        position = q * (n - 1)
+        below = min(int(np.floor(position)), n - 1)
+        weight = position - below
+        low, high = values[..., below], values[..., min(below + 1, n - 1)]
+        # numpy's _lerp: (b - a) in the values' precision, then a + (b - a) t in
+        # float64, or b - (b - a)(1 - t) from t = 0.5 on
+        step = (high - low).astype(np.float64)
+        found.append(high - step * (1.0 - weight) if weight >= 0.5 else low + step * weight)
+    return np.stack(found)
 
 
 def chunk_tasks(problem: NoiseProblem, trial_sets: Sequence[TrialSet], max_lines: int = 0
@@ -550,7 +624,7 @@ def baseline(problem: NoiseProblem, variant: Variant, memory_budget_mb: float) -
     coupled, info = couple_variant(problem, blocks, variant, ("lm-fbs",), memory_budget_mb)
     interface = None if info is None else {key: info[key][0] for key in
                                            ("condition", "rank", "effective_condition")}
-    return Baseline(coupled[0, 0], modes[0], interface)
+    return Baseline(coupled[0, :, 0].T, modes[0], interface)
 
 
 def variant_baselines(problem: NoiseProblem, variants: Sequence[Variant],

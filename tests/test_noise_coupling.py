@@ -8,6 +8,7 @@ import pytest
 from tests.noise_helpers import DOFS, INTERFACES, half_car_problem, paper_parameters
 from pipeline.coupling import Bushing, couple
 from pipeline.coupling.assembly import Assembly
+from pipeline.coupling import jetmundsen
 from pipeline.coupling.jetmundsen import jetmundsen_values
 from pipeline.coupling.methods import coupled_values
 from pipeline.coupling.primal import couple_primal, primal_values
@@ -63,9 +64,9 @@ def test_lm_fbs_jetmundsen_measured_and_primal_agree_in_every_trial():
     methods = ("lm-fbs", "jetmundsen-measured", "primal", "jetmundsen")
     coupled = couple_all(problem, _noisy(problem, 40), methods, 256.0)
     exact = problem.exact_components()
-    scale = np.abs(exact).max(axis=0)
-    difference = np.abs(coupled - coupled[:1]) / scale          # (method, trial, line, comp)
-    per_trial = difference.max(axis=(2, 3))
+    scale = np.abs(exact).max(axis=0)[:, None, None]
+    difference = np.abs(coupled - coupled[:1]) / scale          # (method, comp, trial, line)
+    per_trial = difference.max(axis=(1, 3))
     assert np.all(per_trial[1] < 1e-9) and np.all(per_trial[2] < 1e-9)
     # eq. 10 as printed assumes reciprocity: measurably different on non-reciprocal noise
     assert np.all(per_trial[3] > 1e-3)
@@ -76,7 +77,7 @@ def test_jetmundsen_equals_the_others_on_reciprocal_noise():
     blocks = _noisy(problem, 20, reciprocal=True)
     assert all(np.array_equal(b, np.swapaxes(b, -1, -2)) for b in blocks)
     coupled = couple_all(problem, blocks, ("lm-fbs", "jetmundsen", "primal"), 256.0)
-    scale = np.abs(problem.exact_components()).max(axis=0)
+    scale = np.abs(problem.exact_components()).max(axis=0)[:, None, None]
     assert np.max(np.abs(coupled - coupled[:1]) / scale) < 1e-9
 
 
@@ -95,6 +96,21 @@ def test_eq10_module_matches_the_dual_kernel_and_couple():
     clean = jetmundsen_values(assembly, [f.values for f in assembly.frfs], DOFS, DOFS,
                               row_blocks=("transposed",))[0]
     assert _scaled(clean, labelled.values, labelled.values) < 1e-12
+
+
+@pytest.mark.parametrize("bushing", [None, {("u1", "u1b"): Bushing(5e4, 200.0)}])
+def test_eq10_entrywise_path_equals_the_matrix_path(monkeypatch, bushing):
+    """Tiny problems are evaluated entry by entry; both variants, with a bushing too."""
+    problem = half_car_problem(FREQUENCY)
+    assembly = Assembly.of(problem.assembly.frfs, INTERFACES, bushing)
+    blocks = _noisy(problem, 3)
+    outputs, inputs = ("u3", "u1b", "u2", "u4"), ("u4", "u1", "u2b")
+    entrywise = jetmundsen_values(assembly, blocks, outputs, inputs)
+    monkeypatch.setattr(jetmundsen, "ENTRYWISE_UPDATE", 0)
+    matrix = jetmundsen_values(assembly, blocks, outputs, inputs)
+    for found, expected in zip(entrywise, matrix):
+        assert found.shape == expected.shape == (3, FREQUENCY.size, 4, 3)
+        assert _scaled(found, expected, expected) < 1e-12
 
 
 def test_eq10_rejects_three_substructures():

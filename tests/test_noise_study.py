@@ -11,8 +11,9 @@ from tests.noise_helpers import ALL_COMPONENTS, DOFS, INTERFACES, half_car_probl
 from pipeline.config import NoiseCase, NoiseSection, TestRigSection
 from pipeline.noise import Perturbation, Proportional, placement_masks
 from pipeline.noise_findings import findings, summary_block
-from pipeline.noise_study import (NOISE_COLUMNS, couple_all, draw_trials, linear_variance,
-                                  noise_table, run_noise_study)
+from pipeline.noise_study import (BAND_QUANTILES, NOISE_COLUMNS, couple_all, draw_trials,
+                                  linear_variance, noise_table, run_noise_study,
+                                  sorted_quantiles)
 
 PAPER_COMPONENTS = (("u3", "u3"), ("u4", "u4"), ("u1", "u2"))
 
@@ -24,6 +25,18 @@ def paper_study():
     section = NoiseSection(seed=1, trials=300, cases=(
         NoiseCase(models=("proportional",), levels=(0.01, 0.05)),))
     return run_noise_study(problem, section, [0.999, 1.6, 9.208, 9.317])
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 999, 1000])
+@pytest.mark.parametrize("quantiles", [(0.5, 0.95), BAND_QUANTILES, (0.0, 0.25, 1.0)])
+def test_sorted_quantiles_are_bitwise_numpys_quantiles(n, quantiles):
+    rng = np.random.default_rng(n)
+    values = rng.random((6, 4, n)).astype(np.float32)
+    values *= rng.choice([1e-3, 1.0, 1e3], size=(6, 4, 1)).astype(np.float32)
+    expected = np.quantile(values, quantiles, axis=-1)
+    found = sorted_quantiles(values.copy(), quantiles)
+    assert found.dtype == expected.dtype
+    np.testing.assert_array_equal(found, expected)
 
 
 def _resonance(stiffness: float, mass: float) -> float:
@@ -80,8 +93,8 @@ def test_noise_table_has_the_contract_columns(paper_study):
 
 def _monte_carlo_std(problem, noise, trials):
     blocks = draw_trials(problem, noise, 3, (0, 0), range(trials))
-    coupled = couple_all(problem, blocks, ("lm-fbs",), 512.0)[0]     # (trial, line, comp)
-    return np.std(coupled, axis=0)
+    coupled = couple_all(problem, blocks, ("lm-fbs",), 512.0)[0]     # (comp, trial, line)
+    return np.std(coupled, axis=1).T
 
 
 @pytest.mark.parametrize("reciprocal", [False, True])

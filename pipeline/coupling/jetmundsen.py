@@ -32,6 +32,11 @@ from pipeline.errors import DimensionError
 
 #: Row-block variants: ``transposed`` is eq. 10 as printed, ``measured`` uses B Y.
 ROW_BLOCKS = ("transposed", "measured")
+#: Problems with k <= 2 and at most this many multiply-adds per line are evaluated
+#: entry by entry (:func:`_entrywise`); larger ones with one matrix call per line.
+ENTRYWISE_UPDATE = 128
+#: Batch entries per piece of the entrywise evaluation (its vectors stay in cache).
+ENTRYWISE_PIECE = 8192
 _SIGN = (1.0, -1.0)
 #: Interface DoFs of A and of B as (output position, input position), in pair order.
 Sides = tuple[list[tuple[int, int]], list[tuple[int, int]]]
@@ -81,7 +86,8 @@ def jetmundsen_values(
     Returns
     -------
     tuple of ndarray, each shape (..., n_freq, n_outputs, n_inputs), complex
-        Coupled receptance (m/N) per variant.
+        Coupled receptance (m/N) per variant; stored batch-last (each entry's
+        values over the batch contiguous) when evaluated entry by entry.
     """
     unknown = [v for v in row_blocks if v not in ROW_BLOCKS]
     if unknown:
@@ -92,6 +98,8 @@ def jetmundsen_values(
     bushing = assembly.bushing_receptance()
     batch = blocks[0].shape[:-2]
     n_lines, k = batch[-1], len(sides[0])
+    if k <= 2 and k * len(outputs) * len(inputs) <= ENTRYWISE_UPDATE:
+        return _entrywise(blocks, sides, [_entries(p) for p in places], row_blocks, bushing)
     results = tuple(np.empty(batch + (len(outputs), len(inputs)), dtype=np.complex128)
                     for _ in row_blocks)
     per_line = int(np.prod(batch[:-1], dtype=np.int64)) * (
@@ -109,6 +117,89 @@ def jetmundsen_values(
             result[..., lines, :, :] = uncoupled - columns @ part
     return results
 
+
+
+def _entries(places: Places) -> list[tuple[int, int]]:
+    """``(substructure, position in its block)`` of each requested label, in order."""
+    found = {int(w): (s, int(p)) for s, (where, local) in enumerate(places)
+             for w, p in zip(where, local)}
+    return [found[i] for i in range(len(found))]
+
+
+def _entrywise(blocks: Sequence[np.ndarray], sides: Sides, entries: list[list[tuple[int, int]]],
+               row_blocks: Sequence[str], bushing: np.ndarray | None) -> tuple[np.ndarray, ...]:
+    """Eq. 10 entry by entry, each entry a vector over the flattened batch (k <= 2).
+
+    Per-line matrix calls cost more than their arithmetic on tiny problems (the
+    half-car: k = 2, 4 x 4 output); here every entry of ``G``, ``R``, the column
+    block and the result is one vector over a cache-sized piece of the batch, and
+    ``G^-1 R`` is a closed-form 2 x 2 solve (:func:`_solve_2x2`).
+
+    Parameters
+    ----------
+    blocks : sequence of two ndarray, each shape (..., n_freq, n_out_s, n_in_s)
+    sides : Sides
+    entries : list of three lists of (substructure, position)
+        The requested outputs, the inputs, and the inputs as output DoFs.
+    row_blocks : sequence of str
+    bushing : ndarray, shape (n_freq, k), or None
+
+    Returns
+    -------
+    tuple of ndarray, each shape (..., n_freq, n_outputs, n_inputs), stored batch-last
+    """
+    batch = blocks[0].shape[:-2]
+    flat = [np.moveaxis(np.reshape(b, (-1, *b.shape[-2:])), 0, -1) for b in blocks]
+    outputs, inputs, inputs_as_outputs = entries
+    k, size = len(sides[0]), flat[0].shape[-1]
+    results = [np.empty((len(outputs), len(inputs), size), dtype=np.complex128)
+               for _ in row_blocks]
+    for start in range(0, size, ENTRYWISE_PIECE):
+        piece = slice(start, min(start + ENTRYWISE_PIECE, size))
+        y = [f[..., piece] for f in flat]
+        g = [[y[0][sides[0][i][0], sides[0][j][1]] + y[1][sides[1][i][0], sides[1][j][1]]
+              for j in range(k)] for i in range(k)]
+        if bushing is not None:
+            lines = np.arange(piece.start, piece.stop) % batch[-1]
+            for i in range(k):
+                g[i][i] = g[i][i] + bushing[lines, i]
+        columns = [[_SIGN[s] * y[s][p, sides[s][j][1]] for j in range(k)] for s, p in outputs]
+        for variant, result in zip(row_blocks, results):
+            if variant == "measured":
+                rows = [[_SIGN[s] * y[s][sides[s][i][0], p] for s, p in inputs] for i in range(k)]
+            else:
+                rows = [[_SIGN[s] * y[s][p, sides[s][i][1]] for s, p in inputs_as_outputs]
+                        for i in range(k)]
+            solved = _solve_2x2(g, rows)
+            for r, (s_out, p_out) in enumerate(outputs):
+                for c, (s_in, p_in) in enumerate(inputs):
+                    update = sum(columns[r][j] * solved[j][c] for j in range(k))
+                    if s_out == s_in:
+                        np.subtract(y[s_out][p_out, p_in], update, out=result[r, c, piece])
+                    else:
+                        np.negative(update, out=result[r, c, piece])
+    return tuple(np.moveaxis(r.reshape(r.shape[:2] + batch), (0, 1), (-2, -1)) for r in results)
+
+
+def _solve_2x2(g: list[list[np.ndarray]], rows: list[list[np.ndarray]]
+               ) -> list[list[np.ndarray]]:
+    """``G^-1 R`` for k = 1 or 2, entries as vectors: ``[row of G^-1 R][column]``.
+
+    For k = 2, ``G = Q R`` with one Givens rotation on its first column:
+    ``x2 = (a r2 - c r1) / det G`` and ``x1 = (conj(a) (r1 - b x2) + conj(c)
+    (r2 - d x2)) / (|a|^2 + |c|^2)``, which keeps x1 accurate where Cramer's
+    ``(d r1 - b r2) / det G`` cancels.
+    """
+    if len(g) == 1:
+        inverse = 1.0 / g[0][0]
+        return [[r * inverse for r in rows[0]]]
+    (a, b), (c, d) = g
+    inverse_det = 1.0 / (a * d - b * c)
+    norm = a.real**2 + a.imag**2 + c.real**2 + c.imag**2
+    qa, qc = np.conj(a) / norm, np.conj(c) / norm
+    second = [(a * r2 - c * r1) * inverse_det for r1, r2 in zip(*rows)]
+    first = [qa * (r1 - b * x2) + qc * (r2 - d * x2) for r1, r2, x2 in zip(*rows, second)]
+    return [first, second]
 
 
 def _places(assembly: Assembly, sides: Sides, labels: Sequence[str], axis: str) -> Places:
