@@ -40,7 +40,9 @@ import numpy as np
 from pipeline import reference
 from pipeline.coupling import couple, couple_chunks
 from pipeline.coupling.assembly import Assembly
+from pipeline.coupling.jetmundsen import jetmundsen_values
 from pipeline.coupling.methods import coupled_values
+from pipeline.coupling.primal import couple_primal
 from pipeline.frf import FRF
 from pipeline.compute import LocalBackend
 from pipeline.config import NoiseSection
@@ -48,7 +50,7 @@ from pipeline.models import half_car
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
 from pipeline.noise import Perturbation, Proportional, placement_masks
 from pipeline.noise_study import (BAND_QUANTILES, NOISE_METHODS, STORE_DTYPE, NoiseProblem,
-                                  TrialSet, run_trial_sets, trial_generator)
+                                  TrialSet, couple_all, run_trial_sets, trial_generator)
 
 #: A result passes its check below this error (relative to each component's peak).
 TOLERANCE = 1e-9
@@ -292,11 +294,7 @@ class NoiseStudy:
 
     def __init__(self, n_trials: int, n_lines: int, level: float = 0.01) -> None:
         kernel = HalfCarNoise(1, n_lines)
-        self.kernel, self.n_trials = kernel, n_trials
-        dofs = kernel.outputs
-        self.problem = NoiseProblem(kernel.assembly, reference.direct(
-            half_car.car(kernel.parameters), kernel.frequency, dofs, dofs),
-            tuple((o, i) for o in dofs for i in dofs))
+        self.kernel, self.n_trials, self.problem = kernel, n_trials, kernel.problem
         self.noise = Perturbation((Proportional(level),), placement_masks(
             kernel.frfs, kernel.PAIRS, "all"))
         self.check_at = np.unique(np.linspace(0, n_lines - 1, self.CHECK_LINES).astype(int))
@@ -365,13 +363,14 @@ class HalfCarNoise:
 
     ``n_trials`` noisy copies of the body and suspension receptances (noise
     independent per entry, line and trial, drawn by a seeded
-    ``numpy.random.Generator``), coupled by each method on the same draws: the
-    coupling kernel of the noise study, alone.
+    ``numpy.random.Generator``), coupled by the noise study's four methods on the
+    same draws (:func:`pipeline.noise_study.couple_all`): the study's coupling
+    step alone, without the draws and statistics.  Every variant returns the 16
+    components per method, shape (n_methods, 16, n_trials, n_lines).
     """
 
     PAIRS = [("u1", "u1b"), ("u2", "u2b")]
-    #: (method, transpose_rows): the coupling methods of ``pipeline.coupling``.
-    METHODS = (("lm-fbs", False), ("jetmundsen", True))
+    MEMORY_BUDGET_MB = NoiseSection.memory_budget_mb
 
     def __init__(self, n_trials: int, n_lines: int, level: float = 0.01, seed: int = 4
                  ) -> None:
@@ -383,6 +382,9 @@ class HalfCarNoise:
                      half_car.suspension(self.parameters).frf(self.frequency)]
         self.assembly = Assembly.of(self.frfs, self.PAIRS)
         self.outputs = self.inputs = self.assembly.default_labels("output")
+        self.problem = NoiseProblem(self.assembly, reference.direct(
+            half_car.car(self.parameters), self.frequency, self.outputs, self.inputs),
+            tuple((o, i) for o in self.outputs for i in self.inputs))
         rng = np.random.default_rng(seed)
         self.blocks = [self._noisy(frf.values, n_trials, level, rng) for frf in self.frfs]
 
@@ -400,36 +402,39 @@ class HalfCarNoise:
         return {"pipeline": self.pipeline, "loop": self.loop, "loop-couple": self.loop_couple,
                 "floor": self.floor}
 
-    def pipeline(self) -> list[np.ndarray]:
-        """Batched ``coupled_values`` over trials x lines, per method."""
-        return [coupled_values(self.assembly, self.blocks, self.outputs, self.inputs,
-                               transpose_rows=transpose)[0]
-                for _, transpose in self.METHODS]
+    def pipeline(self) -> np.ndarray:
+        """``couple_all``: each method once on trials x lines."""
+        return couple_all(self.problem, self.blocks, NOISE_METHODS, self.MEMORY_BUDGET_MB)
 
-    def loop(self) -> list[np.ndarray]:
-        """The same maths in plain numpy, one Python iteration per trial."""
+    def loop(self) -> np.ndarray:
+        """The same maths in plain numpy (:meth:`plain`), one Python iteration per trial."""
         body, suspension = self.blocks
-        results = []
-        for _, transpose in self.METHODS:
-            out = np.empty(body.shape[:2] + (4, 4), dtype=np.complex128)
-            condition = np.empty(body.shape[:2])
-            for trial in range(body.shape[0]):
-                out[trial], condition[trial] = self._trial(body[trial], suspension[trial],
-                                                           transpose)
-            results.append(out)
-        return results
+        out = np.empty((len(NOISE_METHODS),) + body.shape[:2] + (4, 4), dtype=np.complex128)
+        for trial in range(body.shape[0]):
+            for m, method in enumerate(NOISE_METHODS):
+                out[m, trial] = self.plain(body[trial], suspension[trial], method)
+        return self._components(out)
 
-    def loop_couple(self) -> list[np.ndarray]:
-        """The public API per trial: noisy FRFs, then ``couple`` for each method."""
-        results = []
-        for method, _ in self.METHODS:
-            out = np.empty(self.blocks[0].shape[:2] + (4, 4), dtype=np.complex128)
-            for trial in range(out.shape[0]):
-                frfs = [FRF(self.frequency, block[trial], frf.outputs, frf.inputs, name=frf.name)
-                        for block, frf in zip(self.blocks, self.frfs)]
-                out[trial] = couple(frfs, self.PAIRS, method=method).values
-            results.append(out)
-        return results
+    def loop_couple(self) -> np.ndarray:
+        """The public API per trial: noisy FRFs, then ``couple`` (lm-fbs, jetmundsen),
+        ``jetmundsen_values`` (measured rows) and ``couple_primal``."""
+        out = np.empty((len(NOISE_METHODS),) + self.blocks[0].shape[:2] + (4, 4),
+                       dtype=np.complex128)
+        for trial in range(out.shape[1]):
+            frfs = [FRF(self.frequency, block[trial], frf.outputs, frf.inputs, name=frf.name)
+                    for block, frf in zip(self.blocks, self.frfs)]
+            out[0, trial] = couple(frfs, self.PAIRS).values
+            out[1, trial] = couple(frfs, self.PAIRS, method="jetmundsen").values
+            out[2, trial] = jetmundsen_values(self.assembly, [f.values for f in frfs],
+                                              self.outputs, self.inputs,
+                                              row_blocks=("measured",))[0]
+            out[3, trial] = couple_primal(frfs, self.PAIRS).values
+        return self._components(out)
+
+    @staticmethod
+    def _components(values: np.ndarray) -> np.ndarray:
+        """(method, trial, line, 4, 4) -> (method, 16, trial, line)."""
+        return np.moveaxis(values.reshape(values.shape[:3] + (16,)), -1, 1)
 
     @staticmethod
     def _trial(body: np.ndarray, suspension: np.ndarray, transpose: bool
@@ -459,36 +464,30 @@ class HalfCarNoise:
         impedance[:, :2, :2] += np.linalg.inv(body)
         return np.linalg.inv(impedance)
 
-    def floor(self) -> list[np.ndarray]:
+    def floor(self) -> np.ndarray:
         """Per method: one copy of the needed blocks, one write of the output."""
         body, suspension = self.blocks
-        results = []
-        for _ in self.METHODS:
-            out = np.empty(body.shape[:2] + (4, 4), dtype=np.complex128)
-            out[..., :2, :2] = body
-            out[..., 2:, 2:] = suspension[..., 2:, 2:]
-            out[..., :2, 2:] = 0.0
-            out[..., 2:, :2] = 0.0
-            results.append(out)
-        return results
+        out = np.empty((len(NOISE_METHODS),) + body.shape[:2] + (4, 4), dtype=np.complex128)
+        out[..., :2, :2] = body
+        out[..., 2:, 2:] = suspension[..., 2:, 2:]
+        out[..., :2, 2:] = 0.0
+        out[..., 2:, :2] = 0.0
+        return out
 
     def check_clean(self) -> float:
-        """Noise-free coupling by each method against the assembled car."""
-        exact = reference.direct(half_car.car(self.parameters), self.frequency,
-                                 self.outputs, self.inputs).values
-        return max(relative_error(couple(self.frfs, self.PAIRS, method=m).values, exact)
-                   for m, _ in self.METHODS)
+        """Noise-free coupling by each public method against the assembled car."""
+        exact = self.problem.exact.values
+        return max([relative_error(couple(self.frfs, self.PAIRS, method=m).values, exact)
+                    for m in ("lm-fbs", "jetmundsen")]
+                   + [relative_error(couple_primal(self.frfs, self.PAIRS).values, exact)])
 
-    def check(self, result: list[np.ndarray]) -> float:
-        """:meth:`check_clean`; the first and last trials of each method against both
-        implementations (:meth:`_trial` and single-trial ``coupled_values``)."""
+    def check(self, result: np.ndarray) -> float:
+        """:meth:`check_clean`; the first and last trials of each method against
+        :meth:`plain` (largest error relative to each component's peak)."""
         errors = [self.check_clean()]
-        for values, (_, transpose) in zip(result, self.METHODS):
-            for trial in (0, values.shape[0] - 1):
-                blocks = [block[trial] for block in self.blocks]
-                plain, _ = self._trial(*blocks, transpose)
-                kernel, _ = coupled_values(self.assembly, blocks, self.outputs, self.inputs,
-                                           transpose_rows=transpose)
-                errors += [relative_error(values[trial], plain),
-                           relative_error(values[trial], kernel)]
+        for m, method in enumerate(NOISE_METHODS):
+            for trial in (0, result.shape[2] - 1):
+                plain = self.plain(self.blocks[0][trial], self.blocks[1][trial], method)
+                found = result[m, :, trial].T.reshape(-1, 4, 4)
+                errors.append(relative_error(found, plain))
         return max(errors)

@@ -308,7 +308,8 @@ def main(argv: list[str] | None = None) -> int:
     print("\n" + table(rows, args.quick) + "\n")
     print("## Targets (issue 6)\n")
     for t in found:
-        verdict = {True: "met", False: "MISSED", None: "not measured"}[t["met"]]
+        verdict = ("information" if t["target"].startswith("(info)") and t["met"] is not None
+                   else {True: "met", False: "MISSED", None: "not measured"}[t["met"]])
         print(f"- {t['target']}: {_fmt(t['value'], '.3g')} -> {verdict}")
     if hasattr(os, "getloadavg"):
         info["load_average_after"] = [round(x, 2) for x in os.getloadavg()]

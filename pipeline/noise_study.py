@@ -86,8 +86,8 @@ N_AMPLIFICATION_PEAKS = 3
 # --------------------------------------------------------------------- methods
 def _lm_fbs(assembly: Assembly, blocks: Sequence[np.ndarray], outputs: Sequence[str],
             inputs: Sequence[str], memory_budget_mb: float) -> np.ndarray:
-    return coupled_values(assembly, blocks, outputs, inputs,
-                          memory_budget_mb=memory_budget_mb)[0]
+    return coupled_values(assembly, blocks, outputs, inputs, memory_budget_mb=memory_budget_mb,
+                          batch_last=True)[0]
 
 
 def _primal(assembly: Assembly, blocks: Sequence[np.ndarray], outputs: Sequence[str],

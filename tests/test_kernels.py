@@ -214,6 +214,20 @@ def test_chunking_does_not_change_a_bit(monkeypatch):
     assert np.array_equal(coupled_values(assembly, data.blocks, outputs, inputs)[0], reference)
 
 
+@pytest.mark.parametrize("threshold", [0, 10**9])
+def test_batch_last_storage_gives_the_same_values(monkeypatch, threshold):
+    """Both update paths (BLAS, elementwise) into batch-last storage."""
+    monkeypatch.setattr(kernels, "SMALL_UPDATE", threshold)
+    data = Random.draw(np.random.default_rng(16), [5, 6], [2], batch=(3,), n_lines=20)
+    assembly = data.assembly()
+    outputs, inputs = ["A1", "B3", "B4"], ["A0", "B2"]
+    values, condition = coupled_values(assembly, data.blocks, outputs, inputs)
+    last, again = coupled_values(assembly, data.blocks, outputs, inputs, batch_last=True)
+    assert last.shape == values.shape == (3, 20, 3, 2)
+    assert np.moveaxis(last, (-2, -1), (0, 1)).flags.c_contiguous
+    assert np.array_equal(last, values) and np.array_equal(again, condition)
+
+
 def test_elementwise_and_blas_updates_agree(monkeypatch):
     data = Random.draw(np.random.default_rng(7), [5, 5], [2], batch=(4,), n_lines=20)
     assembly = data.assembly()

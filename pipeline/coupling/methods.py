@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.coupling.assembly import Assembly, Bushing, Pair
-from pipeline.coupling.kernels import SINGULAR, Coupling, couple_batch
+from pipeline.coupling.kernels import SINGULAR, Coupling, couple_batch, new_array
 from pipeline.coupling.regularise import REGULARISING, regularised_values
 from pipeline.errors import (DimensionError, IllConditionedInterfaceWarning,
                              SingularInterfaceError)
@@ -292,7 +292,7 @@ def _problem(assembly: Assembly, outputs: Sequence[str], inputs: Sequence[str],
 def coupled_values(
     assembly: Assembly, blocks: Sequence[np.ndarray], outputs: Sequence[str],
     inputs: Sequence[str], *, transpose_rows: bool = False,
-    memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
+    memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB, batch_last: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Array-level coupling of ``assembly`` with substituted substructure values.
 
@@ -315,6 +315,10 @@ def coupled_values(
         Use ``(Y B^T)^T`` in place of the measured rows ``B Y`` (eq. 10 as printed).
     memory_budget_mb : float
         Bound on the working arrays besides the result, in MB.
+    batch_last : bool
+        Store the result batch-last (each entry's values over the batch
+        contiguous), as the tiny-problem path computes it: no transposing copy,
+        and each output entry is read as one contiguous run.
 
     Returns
     -------
@@ -326,7 +330,7 @@ def coupled_values(
     _check_blocks(assembly, blocks)
     batch = blocks[0].shape[:-2]
     flat = [np.reshape(block, (-1, *block.shape[-2:])) for block in blocks]
-    values = np.empty((flat[0].shape[0], len(outputs), len(inputs)), dtype=np.complex128)
+    values = new_array((flat[0].shape[0],), len(outputs), len(inputs), batch_last=batch_last)
     condition = couple_batch(flat, _problem(assembly, outputs, inputs, transpose_rows),
                              slice(0, values.shape[0]), values,
                              bushing=assembly.bushing_receptance(),
