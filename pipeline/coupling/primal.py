@@ -13,6 +13,11 @@ It is algebraically the same operation as LM-FBS (the dual assembly in
 round-off, noisy or not.  It needs the *full square* receptance of every
 substructure (every DoF both measured and excited), which LM-FBS does not: LM-FBS
 needs only the rows and columns of the interface and of the requested DoFs.
+
+Tiny systems (at most :data:`ENTRYWISE_MAX_DOFS` DoFs, as the half-car of the
+noise study) are inverted with :mod:`pipeline.coupling.entrywise`, entry by entry
+over chunks of the batch, instead of one LAPACK call per matrix; larger ones with
+``np.linalg``.  Both agree to round-off.
 """
 
 from __future__ import annotations
@@ -21,10 +26,19 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from pipeline.coupling import entrywise
 from pipeline.coupling.assembly import Assembly, Bushing, Pair
 from pipeline.coupling.methods import DEFAULT_MEMORY_BUDGET_MB
 from pipeline.errors import DimensionError
 from pipeline.frf import FRF
+
+#: Largest system (assembled DoFs, and DoFs of every substructure) coupled with
+#: :mod:`pipeline.coupling.entrywise` instead of one LAPACK call per matrix (its
+#: operation count grows as n^3: break-even with LAPACK is near 8 DoFs).
+ENTRYWISE_MAX_DOFS = 6
+#: Systems per chunk on the entrywise path: each of its numpy operations spans
+#: thousands of systems, and its working vectors stay in the core's cache.
+ENTRYWISE_CHUNK_SYSTEMS = 4096
 
 
 def assembled_dofs(assembly: Assembly) -> dict[str, int]:
@@ -61,8 +75,14 @@ def assembled_dofs(assembly: Assembly) -> dict[str, int]:
     return {label: roots.index(root(label)) for label in parent}
 
 
-def _lines_per_chunk(n_lines: int, per_line_values: int, budget_mb: float) -> int:
-    return int(max(1, min(n_lines, budget_mb * 1e6 // (16 * 3 * per_line_values))))
+def _lines_per_chunk(n_lines: int, trials: int, per_line_values: int, budget_mb: float,
+                     tiny: bool) -> int:
+    """Lines per chunk: within the memory budget and, when ``tiny``, about
+    :data:`ENTRYWISE_CHUNK_SYSTEMS` systems (entrywise path)."""
+    step = budget_mb * 1e6 // (16 * 3 * trials * per_line_values)
+    if tiny:
+        step = min(step, ENTRYWISE_CHUNK_SYSTEMS // trials)
+    return int(max(1, min(n_lines, step)))
 
 
 def primal_values(
@@ -97,40 +117,69 @@ def primal_values(
     batch = blocks[0].shape[:-2]
     n_lines = batch[-1]
     values = np.empty(batch + (len(rows), len(cols)), dtype=np.complex128)
-    trials = int(np.prod(batch[:-1], dtype=np.int64))
-    step = _lines_per_chunk(n_lines, trials * (n_dofs * (n_dofs + len(cols))
-                                               + sum(b.shape[-1] ** 2 for b in blocks)),
-                            memory_budget_mb)
+    trials = max(1, int(np.prod(batch[:-1], dtype=np.int64)))
+    tiny = max(n_dofs, *(b.shape[-1] for b in blocks)) <= ENTRYWISE_MAX_DOFS
+    step = _lines_per_chunk(n_lines, trials, n_dofs * (n_dofs + len(cols))
+                            + sum(b.shape[-1] ** 2 for b in blocks), memory_budget_mb, tiny)
     bushing = assembly.bushing_receptance()
     for start in range(0, n_lines, step):
         lines = slice(start, min(start + step, n_lines))
-        stiffness = _assembled_stiffness(assembly, blocks, index, n_dofs, bushing, lines)
-        unit = np.zeros(stiffness.shape[:-1] + (len(cols),), dtype=np.complex128)
-        unit[..., cols, np.arange(len(cols))] = 1.0
-        values[..., lines, :, :] = np.linalg.solve(stiffness, unit)[..., rows, :]
+        stiffness = _assembled_stiffness(assembly, blocks, index, n_dofs, bushing, lines, tiny)
+        values[..., lines, :, :] = _receptance(stiffness, rows, cols, tiny)
     return values
 
 
 def _assembled_stiffness(assembly: Assembly, blocks: Sequence[np.ndarray],
                          index: Mapping[str, int], n_dofs: int, bushing: np.ndarray | None,
-                         lines: slice) -> np.ndarray:
-    """``sum_s L_s^T Y_s^-1 L_s`` plus the bushings, shape (..., n_lines, n_dofs, n_dofs)."""
+                         lines: slice, tiny: bool) -> np.ndarray:
+    """``sum_s L_s^T Y_s^-1 L_s`` plus the bushings, shape (..., n_lines, n_dofs, n_dofs).
+
+    On the entrywise (``tiny``) path it is batch-last in memory, as
+    :mod:`pipeline.coupling.entrywise` returns and reads it.
+    """
     batch = blocks[0][..., lines, :, :].shape[:-2]
-    stiffness = np.zeros(batch + (n_dofs, n_dofs), dtype=np.complex128)
+    inverse = entrywise.inverse if tiny else np.linalg.inv
+    stiffness = _zero_matrices(batch, n_dofs, batch_last=tiny)
+    matrices = np.moveaxis(stiffness, (-2, -1), (0, 1))  # a view, matrix axes first
     for frf, block in zip(assembly.frfs, blocks):
-        where = np.array([index[label] for label in frf.outputs])
-        stiffness[..., where[:, None], where[None, :]] += np.linalg.inv(block[..., lines, :, :])
+        where = _positions([index[label] for label in frf.outputs])
+        block_index = (where, where) if isinstance(where, slice) else np.ix_(where, where)
+        matrices[block_index] += np.moveaxis(inverse(block[..., lines, :, :]), (-2, -1), (0, 1))
     if bushing is not None:
         for k, ((a, b), element) in enumerate(zip(assembly.pairs, assembly.bushings)):
             if element is None:
                 continue
             z = 1.0 / bushing[lines, k]
             i, j = index[a], index[b]
-            stiffness[..., i, i] += z
-            stiffness[..., j, j] += z
-            stiffness[..., i, j] -= z
-            stiffness[..., j, i] -= z
+            matrices[i, i] += z
+            matrices[j, j] += z
+            matrices[i, j] -= z
+            matrices[j, i] -= z
     return stiffness
+
+
+def _zero_matrices(batch: tuple[int, ...], n: int, batch_last: bool) -> np.ndarray:
+    """Zeros of shape (..., n, n), complex; batch-last memory is a view of (n, n, ...)."""
+    if batch_last:
+        return np.moveaxis(np.zeros((n, n) + batch, dtype=np.complex128), (0, 1), (-2, -1))
+    return np.zeros(batch + (n, n), dtype=np.complex128)
+
+
+def _positions(indices: Sequence[int]) -> slice | list[int]:
+    """Consecutive ascending indices as a slice (a view, no gather), others as a list."""
+    if indices and list(indices) == list(range(indices[0], indices[0] + len(indices))):
+        return slice(indices[0], indices[0] + len(indices))
+    return list(indices)
+
+
+def _receptance(stiffness: np.ndarray, rows: Sequence[int], cols: Sequence[int],
+                tiny: bool) -> np.ndarray:
+    """Rows ``rows`` and columns ``cols`` of the assembled receptance ``stiffness^-1``."""
+    if tiny:
+        return entrywise.inverse(stiffness)[..., _positions(rows), :][..., _positions(cols)]
+    unit = np.zeros(stiffness.shape[:-1] + (len(cols),), dtype=np.complex128)
+    unit[..., cols, np.arange(len(cols))] = 1.0
+    return np.linalg.solve(stiffness, unit)[..., rows, :]
 
 
 def couple_primal(
