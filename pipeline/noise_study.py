@@ -394,8 +394,8 @@ def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
     exact = problem.exact_components().T                       # (component, line)
     peak = np.abs(exact).max(axis=1)
     n_lines = lines.stop - lines.start
-    # (method, component, line, trial): each line's trials contiguous for the sort
-    error = np.empty((len(methods), len(problem.components), n_lines, n_trials), STORE_DTYPE)
+    # (method, component, trial, line): each batch is written as contiguous runs
+    error = np.empty((len(methods), len(problem.components), n_trials, n_lines), STORE_DTYPE)
     magnitude = np.empty_like(error)
     difference = np.zeros(len(methods))
     modes = []
@@ -409,9 +409,9 @@ def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
         modes.append(found)
         _store_errors(coupled, exact[:, lines], peak, (error, magnitude, difference),
                       slice(first, batch.stop))
-    rms = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-1))
-    median, p95 = sorted_quantiles(error, (0.5, 0.95))
-    ratio = sorted_quantiles(magnitude, BAND_QUANTILES)
+    rms = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-2))
+    median, p95 = sorted_quantiles(error, (0.5, 0.95), axis=-2)
+    ratio = sorted_quantiles(magnitude, BAND_QUANTILES, axis=-2)
     median, p95, rms, ratio = (np.swapaxes(a, -1, -2) for a in (median, p95, rms, ratio))
     return ChunkStatistics(median, p95, rms, ratio, difference, np.concatenate(modes))
 
@@ -428,52 +428,56 @@ def _store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
     peak : ndarray, shape (n_comp,)
         ``max_f |H_exact|`` over the whole axis.
     into : (error, magnitude, difference)
-        The chunk's stores, shape (n_methods, n_comp, n_lines, n_trials) (float32),
+        The chunk's stores, shape (n_methods, n_comp, n_trials, n_lines) (float32),
         and the largest ``|H_m - H_first| / max_f |H_exact|`` per method so far.
     trials : slice
         The batch's trials.
 
-    One component at a time, so that the temporaries stay in cache.
+    One component at a time into two reused buffers, so that the temporaries stay
+    in cache (and are not allocated, page-faulted and freed per component).
     """
     error, magnitude, difference = into
+    shift, size = np.empty(coupled.shape[2:], np.complex128), np.empty(coupled.shape[2:])
     for c, (clean, reference) in enumerate(zip(exact, coupled[0])):
         scale = 1.0 / np.abs(clean)
         for m, values in enumerate(coupled[:, c]):                       # (trial, line)
-            np.multiply(np.abs(values - clean), scale, out=error[m, c, :, trials].T,
-                        casting="same_kind")
-            np.multiply(np.abs(values), scale, out=magnitude[m, c, :, trials].T,
+            np.abs(np.subtract(values, clean, out=shift), out=size)
+            np.multiply(size, scale, out=error[m, c, trials], casting="same_kind")
+            np.multiply(np.abs(values, out=size), scale, out=magnitude[m, c, trials],
                         casting="same_kind")
             if m:
-                difference[m] = max(difference[m],
-                                    np.max(np.abs(values - reference)) / peak[c])
+                np.abs(np.subtract(values, reference, out=shift), out=size)
+                difference[m] = max(difference[m], size.max() / peak[c])
 
 
-def sorted_quantiles(values: np.ndarray, quantiles: Sequence[float]) -> np.ndarray:
-    """``np.quantile(values, quantiles, axis=-1)`` (method 'linear'), bitwise, by sorting.
+def sorted_quantiles(values: np.ndarray, quantiles: Sequence[float], axis: int = -1
+                     ) -> np.ndarray:
+    """``np.quantile(values, quantiles, axis=axis)`` (method 'linear'), bitwise, by sorting.
 
-    One in-place sort of the last (contiguous) axis, which numpy runs with SIMD
-    sorting networks, replaces ``np.quantile``'s partition around four or six
-    indices (about 9x slower on 1000 float32 values per row).
+    One in-place sort along ``axis``, which numpy runs with SIMD sorting networks,
+    replaces ``np.quantile``'s partition around four or six indices (about 9x
+    slower on 1000 float32 values per row, 4x along a strided axis).
 
     Parameters
     ----------
-    values : ndarray, shape (..., n)
-        Sorted in place along the last axis.
+    values : ndarray
+        Sorted in place along ``axis``.
     quantiles : sequence of float
         In [0, 1].
+    axis : int
 
     Returns
     -------
-    ndarray, shape (len(quantiles), ...), float64
+    ndarray, shape (len(quantiles),) + the shape of ``values`` without ``axis``, float64
     """
-    values.sort(axis=-1)
-    n = values.shape[-1]
+    values.sort(axis=axis)
+    n = values.shape[axis]
     found = []
     for q in quantiles:
         position = q * (n - 1)
         below = min(int(np.floor(position)), n - 1)
         weight = position - below
-        low, high = values[..., below], values[..., min(below + 1, n - 1)]
+        low, high = (np.take(values, i, axis=axis) for i in (below, min(below + 1, n - 1)))
         # numpy's _lerp: (b - a) in the values' precision, then a + (b - a) t in
         # float64, or b - (b - a)(1 - t) from t = 0.5 on
         step = (high - low).astype(np.float64)

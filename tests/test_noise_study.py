@@ -33,10 +33,11 @@ def test_sorted_quantiles_are_bitwise_numpys_quantiles(n, quantiles):
     rng = np.random.default_rng(n)
     values = rng.random((6, 4, n)).astype(np.float32)
     values *= rng.choice([1e-3, 1.0, 1e3], size=(6, 4, 1)).astype(np.float32)
-    expected = np.quantile(values, quantiles, axis=-1)
-    found = sorted_quantiles(values.copy(), quantiles)
-    assert found.dtype == expected.dtype
-    np.testing.assert_array_equal(found, expected)
+    for axis in (-1, 0):
+        expected = np.quantile(values, quantiles, axis=axis)
+        found = sorted_quantiles(values.copy(), quantiles, axis=axis)
+        assert found.dtype == expected.dtype
+        np.testing.assert_array_equal(found, expected)
 
 
 def _resonance(stiffness: float, mass: float) -> float:
