@@ -409,7 +409,7 @@ def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
         modes.append(found)
         _store_errors(coupled, exact[:, lines], peak, (error, magnitude, difference),
                       slice(first, batch.stop))
-    rms = np.sqrt(np.mean(np.square(error, dtype=np.float64), axis=-2))
+    rms = _rms_over_trials(error)
     median, p95 = sorted_quantiles(error, (0.5, 0.95), axis=-2)
     ratio = sorted_quantiles(magnitude, BAND_QUANTILES, axis=-2)
     median, p95, rms, ratio = (np.swapaxes(a, -1, -2) for a in (median, p95, rms, ratio))
@@ -448,6 +448,27 @@ def _store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
             if m:
                 np.abs(np.subtract(values, reference, out=shift), out=size)
                 difference[m] = max(difference[m], size.max() / peak[c])
+
+
+def _rms_over_trials(error: np.ndarray) -> np.ndarray:
+    """RMS over axis -2 (trials), summed trial by trial in float64.
+
+    One fixed summation order for every line, whatever the chunk's width: numpy's
+    own reduction switches to pairwise summation when the lines axis has length 1,
+    which would make the result depend on the line chunking.
+
+    Parameters
+    ----------
+    error : ndarray, shape (..., n_trials, n_lines)
+
+    Returns
+    -------
+    ndarray, shape (..., n_lines), float64
+    """
+    total = np.zeros(error.shape[:-2] + error.shape[-1:])
+    for trial in np.moveaxis(error, -2, 0):
+        total += np.square(trial, dtype=np.float64)
+    return np.sqrt(total / error.shape[-2])
 
 
 def sorted_quantiles(values: np.ndarray, quantiles: Sequence[float], axis: int = -1
