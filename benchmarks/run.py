@@ -56,8 +56,8 @@ CASES: dict[str, tuple[Any, Any, int, str]] = {
            "the half-car noise study (pipeline.noise_study.run_trial_sets): 1 % proportional "
            "noise, four methods, statistics of 16 components"),
     "MC-kernel": ((1000, 3000), (20, 300), 3,
-                  "its coupling kernel alone: coupled_values on trials x lines, lm-fbs + "
-                  "jetmundsen"),
+                  "its coupling step alone: the four methods on trials x lines "
+                  "(noise_study.couple_all)"),
 }
 VARIANTS = {
     "S": ("pipeline", "pipeline-frf", "dense", "floor"),
