@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tests.noise_helpers import DOFS, INTERFACES, half_car_problem, paper_parameters
+from tests.test_kernels import Random
 from pipeline.coupling import Bushing, couple
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling import jetmundsen
@@ -111,6 +112,22 @@ def test_eq10_entrywise_path_equals_the_matrix_path(monkeypatch, bushing):
     for found, expected in zip(entrywise, matrix):
         assert found.shape == expected.shape == (3, FREQUENCY.size, 4, 3)
         assert _scaled(found, expected, expected) < 1e-12
+
+
+@pytest.mark.parametrize("n_pairs, flexible", [(1, 0), (3, 1), (5, 0)])
+def test_eq10_entrywise_path_equals_the_matrix_path_on_random_interfaces(monkeypatch, n_pairs,
+                                                                         flexible):
+    """k = 1, 3, 5 interface pairs (one a bushing), random blocks with a trial axis."""
+    data = Random.draw(np.random.default_rng(20 + n_pairs), [6, 7], [n_pairs], batch=(2,),
+                       n_lines=30, flexible=flexible)
+    assembly = data.assembly()
+    outputs, inputs = ("A1", "B2", "A4"), ("B0", "A2")
+    entrywise = jetmundsen_values(assembly, data.blocks, outputs, inputs)
+    monkeypatch.setattr(jetmundsen, "ENTRYWISE_UPDATE", 0)
+    for found, expected in zip(entrywise, jetmundsen_values(assembly, data.blocks, outputs,
+                                                            inputs)):
+        assert found.shape == (2, 30, 3, 2)
+        assert np.abs(found - expected).max() <= 1e-12 * np.abs(expected).max()
 
 
 def test_eq10_rejects_three_substructures():

@@ -23,6 +23,11 @@ import math
 
 import numpy as np
 
+#: Largest matrix order the coupling methods solve entry by entry: up to here it
+#: beats one LAPACK call per matrix (4x at 2 x 2, 1.5-2.2x at 4 x 4, 1.4x at 6 x 6;
+#: about even at 8 x 8 on the development machine).
+MAX_ORDER = 6
+
 
 def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve ``a @ x = b`` for every matrix of a batch of tiny systems.

@@ -26,14 +26,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pipeline.coupling import entrywise
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.methods import DEFAULT_MEMORY_BUDGET_MB
 from pipeline.errors import DimensionError
 
 #: Row-block variants: ``transposed`` is eq. 10 as printed, ``measured`` uses B Y.
 ROW_BLOCKS = ("transposed", "measured")
-#: Problems with k <= 2 and at most this many multiply-adds per line are evaluated
-#: entry by entry (:func:`_entrywise`); larger ones with one matrix call per line.
+#: Problems with at most this many multiply-adds per line (and an interface of at
+#: most :data:`entrywise.MAX_ORDER` pairs) are evaluated entry by entry
+#: (:func:`_entrywise`); larger ones with one matrix call per line.
 ENTRYWISE_UPDATE = 128
 #: Batch entries per piece of the entrywise evaluation (its vectors stay in cache).
 ENTRYWISE_PIECE = 8192
@@ -98,7 +100,7 @@ def jetmundsen_values(
     bushing = assembly.bushing_receptance()
     batch = blocks[0].shape[:-2]
     n_lines, k = batch[-1], len(sides[0])
-    if k <= 2 and k * len(outputs) * len(inputs) <= ENTRYWISE_UPDATE:
+    if k <= entrywise.MAX_ORDER and k * len(outputs) * len(inputs) <= ENTRYWISE_UPDATE:
         return _entrywise(blocks, sides, [_entries(p) for p in places], row_blocks, bushing)
     results = tuple(np.empty(batch + (len(outputs), len(inputs)), dtype=np.complex128)
                     for _ in row_blocks)
@@ -128,12 +130,12 @@ def _entries(places: Places) -> list[tuple[int, int]]:
 
 def _entrywise(blocks: Sequence[np.ndarray], sides: Sides, entries: list[list[tuple[int, int]]],
                row_blocks: Sequence[str], bushing: np.ndarray | None) -> tuple[np.ndarray, ...]:
-    """Eq. 10 entry by entry, each entry a vector over the flattened batch (k <= 2).
+    """Eq. 10 entry by entry, each entry a vector over the flattened batch.
 
     Per-line matrix calls cost more than their arithmetic on tiny problems (the
     half-car: k = 2, 4 x 4 output); here every entry of ``G``, ``R``, the column
     block and the result is one vector over a cache-sized piece of the batch, and
-    ``G^-1 R`` is a closed-form 2 x 2 solve (:func:`_solve_2x2`).
+    ``G^-1 R`` (every variant's ``R`` at once) is :func:`entrywise.solve`.
 
     Parameters
     ----------
@@ -151,55 +153,36 @@ def _entrywise(blocks: Sequence[np.ndarray], sides: Sides, entries: list[list[tu
     batch = blocks[0].shape[:-2]
     flat = [np.moveaxis(np.reshape(b, (-1, *b.shape[-2:])), 0, -1) for b in blocks]
     outputs, inputs, inputs_as_outputs = entries
-    k, size = len(sides[0]), flat[0].shape[-1]
-    results = [np.empty((len(outputs), len(inputs), size), dtype=np.complex128)
-               for _ in row_blocks]
+    k, size, n_in = len(sides[0]), flat[0].shape[-1], len(inputs)
+    results = [np.empty((len(outputs), n_in, size), dtype=np.complex128) for _ in row_blocks]
     for start in range(0, size, ENTRYWISE_PIECE):
         piece = slice(start, min(start + ENTRYWISE_PIECE, size))
         y = [f[..., piece] for f in flat]
-        g = [[y[0][sides[0][i][0], sides[0][j][1]] + y[1][sides[1][i][0], sides[1][j][1]]
-              for j in range(k)] for i in range(k)]
-        if bushing is not None:
-            lines = np.arange(piece.start, piece.stop) % batch[-1]
-            for i in range(k):
-                g[i][i] = g[i][i] + bushing[lines, i]
+        g = np.empty((k, k, piece.stop - start), dtype=np.complex128)
+        rows = np.empty((k, n_in * len(row_blocks), piece.stop - start), dtype=np.complex128)
+        for i in range(k):
+            for j in range(k):
+                np.add(y[0][sides[0][i][0], sides[0][j][1]], y[1][sides[1][i][0], sides[1][j][1]],
+                       out=g[i, j])
+            if bushing is not None:
+                g[i, i] += bushing[np.arange(piece.start, piece.stop) % batch[-1], i]
+            for v, variant in enumerate(row_blocks):
+                for c, (s, p) in enumerate(inputs if variant == "measured" else inputs_as_outputs):
+                    entry = (y[s][sides[s][i][0], p] if variant == "measured"
+                             else y[s][p, sides[s][i][1]])
+                    np.multiply(entry, _SIGN[s], out=rows[i, v * n_in + c])
+        solved = np.moveaxis(entrywise.solve(np.moveaxis(g, -1, 0), np.moveaxis(rows, -1, 0)),
+                             0, -1)                                # (k, variants x inputs, piece)
         columns = [[_SIGN[s] * y[s][p, sides[s][j][1]] for j in range(k)] for s, p in outputs]
-        for variant, result in zip(row_blocks, results):
-            if variant == "measured":
-                rows = [[_SIGN[s] * y[s][sides[s][i][0], p] for s, p in inputs] for i in range(k)]
-            else:
-                rows = [[_SIGN[s] * y[s][p, sides[s][i][1]] for s, p in inputs_as_outputs]
-                        for i in range(k)]
-            solved = _solve_2x2(g, rows)
+        for v, result in enumerate(results):
             for r, (s_out, p_out) in enumerate(outputs):
                 for c, (s_in, p_in) in enumerate(inputs):
-                    update = sum(columns[r][j] * solved[j][c] for j in range(k))
+                    update = sum(columns[r][j] * solved[j, v * n_in + c] for j in range(k))
                     if s_out == s_in:
                         np.subtract(y[s_out][p_out, p_in], update, out=result[r, c, piece])
                     else:
                         np.negative(update, out=result[r, c, piece])
     return tuple(np.moveaxis(r.reshape(r.shape[:2] + batch), (0, 1), (-2, -1)) for r in results)
-
-
-def _solve_2x2(g: list[list[np.ndarray]], rows: list[list[np.ndarray]]
-               ) -> list[list[np.ndarray]]:
-    """``G^-1 R`` for k = 1 or 2, entries as vectors: ``[row of G^-1 R][column]``.
-
-    For k = 2, ``G = Q R`` with one Givens rotation on its first column:
-    ``x2 = (a r2 - c r1) / det G`` and ``x1 = (conj(a) (r1 - b x2) + conj(c)
-    (r2 - d x2)) / (|a|^2 + |c|^2)``, which keeps x1 accurate where Cramer's
-    ``(d r1 - b r2) / det G`` cancels.
-    """
-    if len(g) == 1:
-        inverse = 1.0 / g[0][0]
-        return [[r * inverse for r in rows[0]]]
-    (a, b), (c, d) = g
-    inverse_det = 1.0 / (a * d - b * c)
-    norm = a.real**2 + a.imag**2 + c.real**2 + c.imag**2
-    qa, qc = np.conj(a) / norm, np.conj(c) / norm
-    second = [(a * r2 - c * r1) * inverse_det for r1, r2 in zip(*rows)]
-    first = [qa * (r1 - b * x2) + qc * (r2 - d * x2) for r1, r2, x2 in zip(*rows, second)]
-    return [first, second]
 
 
 def _places(assembly: Assembly, sides: Sides, labels: Sequence[str], axis: str) -> Places:

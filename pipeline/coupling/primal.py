@@ -33,9 +33,8 @@ from pipeline.errors import DimensionError
 from pipeline.frf import FRF
 
 #: Largest system (assembled DoFs, and DoFs of every substructure) coupled with
-#: :mod:`pipeline.coupling.entrywise` instead of one LAPACK call per matrix (its
-#: operation count grows as n^3: break-even with LAPACK is near 8 DoFs).
-ENTRYWISE_MAX_DOFS = 6
+#: :mod:`pipeline.coupling.entrywise` instead of one LAPACK call per matrix.
+ENTRYWISE_MAX_DOFS = entrywise.MAX_ORDER
 #: Systems per chunk on the entrywise path: each of its numpy operations spans
 #: thousands of systems, and its working vectors stay in the core's cache.
 ENTRYWISE_CHUNK_SYSTEMS = 4096
