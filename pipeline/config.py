@@ -87,6 +87,9 @@ class CouplingSection:
     methods: tuple[CouplingMethod, ...] = _doc("coupling methods", ("lm-fbs", "jetmundsen"))
     remove_dummy_mass: bool = _doc("decouple the dummy mass m_d at the interface", True)
     compliance: tuple[Compliance, ...] = _doc("flexible interface pairs", ())
+    regularisation: Regularisation | None = _doc(
+        "opt-in regularised interface solve of the lm-fbs result (Jetmundsen's eq. 10 "
+        "has none: leave jetmundsen out of methods)", None)
 
 
 @dataclass(frozen=True)
@@ -160,6 +163,11 @@ class Regularisation:
     alpha: float | None = _doc("tikhonov: parameter relative to the largest singular value",
                                None)
     weights: tuple[float, ...] | None = _doc("positive weight per compatibility row", None)
+
+    def options(self) -> dict[str, Any]:
+        """The keyword arguments of ``solve_interface`` (and of ``couple(...,
+        regularisation=...)``) that are set."""
+        return {key: value for key, value in vars(self).items() if value is not None}
 
 
 @dataclass(frozen=True)

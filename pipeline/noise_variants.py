@@ -69,10 +69,8 @@ class Variant:
     def of(cls, config: NoiseVariant, path: str, substructures: Sequence[str]) -> Variant:
         """From a validated ``[[noise.variants]]`` table."""
         wanted = config.substructures or substructures
-        regularisation = None
-        if config.regularisation is not None:
-            regularisation = {key: value for key, value in vars(config.regularisation).items()
-                              if value is not None}
+        regularisation = (None if config.regularisation is None
+                          else config.regularisation.options())
         return cls(config.label, path, config.filter, dict(config.parameters),
                    tuple(i for i, name in enumerate(substructures) if name in wanted),
                    regularisation)

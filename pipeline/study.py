@@ -28,7 +28,8 @@ from pipeline.compute import Backend, check_compute
 from pipeline.config import StudyConfig, describe
 from pipeline.coupling import Bushing, couple, decouple, point_masses
 from pipeline.coupling.assembly import Assembly
-from pipeline.errors import ConfigError
+from pipeline.coupling.regularise import solve_interface
+from pipeline.errors import ConfigError, DimensionError
 from pipeline.frf import FRF
 from pipeline.io.atomic import atomic_write, atomic_write_bytes
 from pipeline.measured import MeasuredSubstructure, load_measured
@@ -168,6 +169,23 @@ def _check_labels(config: StudyConfig, models: list[LumpedModel], truth: LumpedM
                                 f"reference model's DoFs are {list(truth.dofs)}")
 
 
+def _check_regularisation(config: StudyConfig, problems: list[str]) -> None:
+    """``coupling.regularisation``: LM-FBS only, and options the interface solve accepts."""
+    options = config.coupling.regularisation
+    if options is None:
+        return
+    if "jetmundsen" in config.coupling.methods:
+        problems.append("coupling.regularisation: Jetmundsen's eq. 10 has no regularised "
+                        "interface solve; set coupling.methods = [\"lm-fbs\"] or remove "
+                        "[coupling.regularisation]")
+    k = len(config.coupling.interfaces)
+    try:  # the options' checks depend only on the interface size k
+        solve_interface(np.eye(k, dtype=np.complex128)[None],
+                        np.ones((1, k, 1), dtype=np.complex128), **options.options())
+    except DimensionError as err:
+        problems.append(f"coupling.regularisation: {err}")
+
+
 def prepare(config: StudyConfig) -> Plan:
     """Validate a parsed config against the models it names.
 
@@ -208,6 +226,7 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
                   for i, (s, model) in enumerate(zip(config.substructures, models))]
     built = [m for m in models if m is not None]
     _check_labels(config, built, truth, problems)
+    _check_regularisation(config, problems)
     if config.reference.modal_modes < 0 or config.reference.modal_modes > len(truth.dofs):
         problems.append(f"reference.modal_modes: must be 0 (all) .. {len(truth.dofs)}, "
                         f"got {config.reference.modal_modes}")
@@ -246,6 +265,8 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
     compliance = {b.pair: Bushing(b.stiffness, b.damping, b.mass)
                   for b in config.coupling.compliance}
     coupled, dummy_error = {}, {}
+    regularisation = (None if config.coupling.regularisation is None
+                      else config.coupling.regularisation.options())
     has_dummy = plan.parameters.m_d > 0 and bool(plan.dummy_mass_dofs)
     with _timed(timings, "reference"):
         references = {"direct": reference.direct(plan.truth, frequency)}
@@ -260,7 +281,8 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
     with _timed(timings, "couple"):
         for method in config.coupling.methods:
             result = couple(frfs, config.coupling.interfaces, method=method,
-                            interface_compliance=compliance or None).select(dofs, dofs)
+                            interface_compliance=compliance or None,
+                            regularisation=regularisation).select(dofs, dofs)
             if has_dummy and config.coupling.remove_dummy_mass:
                 dummy_error[method] = float(relative_error(result, exact).max())
                 result = _remove_dummy_mass(result, plan)

@@ -94,6 +94,26 @@ def test_dummy_mass_kept_when_removal_is_off(tmp_path):
     assert not result.dummy_mass_error
 
 
+LM_FBS_ONLY = ('methods = ["lm-fbs", "jetmundsen"]', 'methods = ["lm-fbs"]')
+
+
+@pytest.mark.parametrize(("options", "rank", "bounds"), [
+    ('{ method = "tsvd", rank = 1 }', 1, (1e-3, np.inf)),
+    ('{ method = "tikhonov", alpha = 1e-9 }', 2, (0.0, 1e-6)),
+])
+def test_coupling_regularisation_is_applied_to_lm_fbs(tmp_path, options, rank, bounds):
+    """TSVD rank 1 drops one of the half-car's two interface directions (a different
+    coupling); a tiny Tikhonov alpha leaves the exact result."""
+    text = PAPER_TOML.replace(*LM_FBS_ONLY, 1).replace(
+        "remove_dummy_mass = true", f"remove_dummy_mass = true\nregularisation = {options}")
+    result = run(prepare(load_config(write_config(tmp_path, text))))
+    lm_fbs = result.coupled["lm-fbs"]
+    assert lm_fbs.metadata["regularisation"]["method"] in options
+    assert np.all(np.round(lm_fbs.metadata["interface_rank"]) == rank)
+    low, high = bounds
+    assert low <= result.errors["lm-fbs"].max() < high
+
+
 BAD_CONFIGS = [
     ("unknown key", ("lines = 3000", "lines = 3000\nstep_hz = 0.01"),
      "frequency.step_hz: unknown key"),
@@ -113,6 +133,16 @@ BAD_CONFIGS = [
     ("free-free at 0 Hz", ("start_hz = 0.05", "start_hz = 0.0"),
      "substructure 'body' is free-free"),
     ("missing section", ("[reference]", "[references]"), "reference: missing required key"),
+    ("regularised jetmundsen", ("remove_dummy_mass = true", 'remove_dummy_mass = true\n'
+                                'regularisation = { method = "tsvd", rank = 1 }'),
+     "coupling.regularisation: Jetmundsen's eq. 10 has no regularised interface solve"),
+    ("regularisation rank", (LM_FBS_ONLY[0], LM_FBS_ONLY[1] + '\nregularisation = '
+                             '{ method = "tsvd", rank = 3 }'),
+     "coupling.regularisation: solve_interface: rank applies to method 'tsvd' and lies in "
+     "1..2, got rank=3"),
+    ("regularisation method", (LM_FBS_ONLY[0], LM_FBS_ONLY[1] + '\nregularisation = '
+                               '{ method = "lu" }'),
+     "coupling.regularisation.method: expected one of"),
 ]
 
 
