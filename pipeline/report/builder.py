@@ -77,7 +77,7 @@ class Report:
     def add_figure(self, figure: Figure, caption: str, *, dpi: int = 90) -> Report:
         """Embed a matplotlib figure as PNG; the figure is closed afterwards."""
         buffer = io.BytesIO()
-        figure.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+        figure.savefig(buffer, format="png", dpi=dpi)
         figure.clear()
         data = base64.b64encode(buffer.getvalue()).decode("ascii")
         alt = html.escape(caption, quote=True)
