@@ -121,44 +121,47 @@ class NoiseModel(ABC):
         return None
 
 
+class AdditiveGaussian(NoiseModel):
+    """Independent circular complex Gaussian error per entry, line and trial.
+
+    Subclasses give its standard deviation (:meth:`std`); drawing and the
+    first-order variance are shared.
+    """
+
+    @abstractmethod
+    def std(self, values: np.ndarray) -> np.ndarray:
+        """Standard deviation of the error (m/N), broadcastable to ``values``."""
+
+    def perturb(self, values: np.ndarray, frequency: np.ndarray,
+                rng: np.random.Generator) -> np.ndarray:
+        return self.perturb_trials(values, frequency, [rng])[0]
+
+    def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
+                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        return values + self.std(values) * complex_normal_trials(rngs, values.shape[-3:])
+
+    def variance(self, values: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.std(values) ** 2, values.shape)
+
+
 @dataclass(frozen=True)
-class Proportional(NoiseModel):
+class Proportional(AdditiveGaussian):
     """Complex Gaussian error with std ``level * |Y_ij(f)|``."""
 
     level: float
 
-    def perturb(self, values: np.ndarray, frequency: np.ndarray,
-                rng: np.random.Generator) -> np.ndarray:
-        return self.perturb_trials(values, frequency, [rng])[0]
-
-    def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
-        return values + self.level * np.abs(values) * complex_normal_trials(rngs,
-                                                                            values.shape[-3:])
-
-    def variance(self, values: np.ndarray) -> np.ndarray:
-        return (self.level * np.abs(values)) ** 2
+    def std(self, values: np.ndarray) -> np.ndarray:
+        return self.level * np.abs(values)
 
 
 @dataclass(frozen=True)
-class Floor(NoiseModel):
+class Floor(AdditiveGaussian):
     """Additive complex Gaussian error with std ``level * max_f |Y_ij|``."""
 
     level: float
 
-    def _std(self, values: np.ndarray) -> np.ndarray:
+    def std(self, values: np.ndarray) -> np.ndarray:
         return self.level * np.abs(values).max(axis=-3, keepdims=True)
-
-    def perturb(self, values: np.ndarray, frequency: np.ndarray,
-                rng: np.random.Generator) -> np.ndarray:
-        return self.perturb_trials(values, frequency, [rng])[0]
-
-    def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
-        return values + self._std(values) * complex_normal_trials(rngs, values.shape[-3:])
-
-    def variance(self, values: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(self._std(values) ** 2, values.shape)
 
 
 @dataclass(frozen=True)

@@ -235,14 +235,11 @@ def couple_all(problem: NoiseProblem, blocks: Sequence[np.ndarray], methods: Seq
     coupled = dict(zip(variants, jetmundsen_values(
         *args, row_blocks=[JETMUNDSEN_ROWS[m] for m in variants],
         memory_budget_mb=memory_budget_mb))) if variants else {}
-    found = None
+    found = np.empty((len(methods), len(problem.components)) + blocks[0].shape[:-2],
+                     dtype=np.complex128)
     for m, method in enumerate(methods):
-        values = coupled.pop(method) if method in coupled else COUPLERS[method](
-            *args, memory_budget_mb)
-        if found is None:
-            found = np.empty((len(methods), len(problem.components)) + values.shape[:-2],
-                             dtype=np.complex128)
-        found[m] = components_first(problem, values)
+        found[m] = components_first(problem, coupled.pop(method) if method in coupled
+                                    else COUPLERS[method](*args, memory_budget_mb))
     return found
 
 

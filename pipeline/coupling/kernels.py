@@ -146,7 +146,7 @@ class SignedSelection:
         return tuple(found)
 
 
-def _as_slice(index: np.ndarray) -> Index:
+def as_slice(index: np.ndarray) -> Index:
     """An evenly spaced increasing index array as a slice, otherwise unchanged."""
     if index.size == 1:
         return slice(int(index[0]), int(index[0]) + 1, 1)
@@ -158,18 +158,18 @@ def _as_slice(index: np.ndarray) -> Index:
 
 def _runs(target: np.ndarray, local: np.ndarray) -> list[tuple[Index, Index]]:
     """Split matching position arrays into a few pieces that are both slices."""
-    whole = (_as_slice(target), _as_slice(local))
+    whole = (as_slice(target), as_slice(local))
     if all(isinstance(i, slice) for i in whole):
         return [whole]
     breaks = np.flatnonzero((np.diff(target) != 1) | (np.diff(local) != 1)) + 1
     if breaks.size >= MAX_RUNS:
         return [whole]
-    return [(_as_slice(t), _as_slice(i))
+    return [(as_slice(t), as_slice(i))
             for t, i in zip(np.split(target, breaks), np.split(local, breaks))]
 
 
-def _index(rows: Index, cols: Index) -> tuple[Index, Index]:
-    """Index of the last two axes: an outer product when both are arrays."""
+def outer_index(rows: Index, cols: Index) -> tuple[Index, Index]:
+    """Index of a pair of matrix axes: an outer product when both are arrays."""
     if isinstance(rows, np.ndarray) and isinstance(cols, np.ndarray):
         return rows[:, None], cols[None, :]
     return rows, cols
@@ -189,7 +189,7 @@ def _memory_order(reference: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray
 def _accumulate(out: np.ndarray, rows: Index, cols: Index, values: np.ndarray,
                 sign: float) -> None:
     """``out[..., rows, cols] += sign * values``, in place through a view where possible."""
-    where = (Ellipsis, *_index(rows, cols))
+    where = (Ellipsis, *outer_index(rows, cols))
     if not (isinstance(rows, slice) and isinstance(cols, slice)):
         out[where] = out[where] + sign * values
         return
@@ -253,7 +253,7 @@ def add_gathered(blocks: Sequence[np.ndarray], rows: SignedSelection, cols: Sign
     for r in rows.parts:
         for c in cols.parts:
             if r.block == c.block:
-                values = blocks[r.block][(Ellipsis, lines, *_index(r.local, c.local))]
+                values = blocks[r.block][(Ellipsis, lines, *outer_index(r.local, c.local))]
                 _accumulate(out, r.target, c.target, values, r.sign * c.sign)
 
 
@@ -456,7 +456,7 @@ def _assign_uncoupled(blocks: Sequence[np.ndarray], problem: Coupling, piece: sl
         gather(blocks, problem.rows, problem.cols, piece, out=out)
         return
     for r, c in pairs:
-        out[:, r.target, c.target] = (blocks[r.block][(piece, *_index(r.local, c.local))]
+        out[:, r.target, c.target] = (blocks[r.block][(piece, *outer_index(r.local, c.local))]
                                       if r.block == c.block else 0.0)
 
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from pipeline.coupling import entrywise
 from pipeline.coupling.assembly import Assembly, Bushing, Pair
+from pipeline.coupling.kernels import as_slice, outer_index
 from pipeline.coupling.methods import DEFAULT_MEMORY_BUDGET_MB
 from pipeline.errors import DimensionError
 from pipeline.frf import FRF
@@ -141,9 +142,8 @@ def _assembled_stiffness(assembly: Assembly, blocks: Sequence[np.ndarray],
     stiffness = _zero_matrices(batch, n_dofs, batch_last=tiny)
     matrices = np.moveaxis(stiffness, (-2, -1), (0, 1))  # a view, matrix axes first
     for frf, block in zip(assembly.frfs, blocks):
-        where = _positions([index[label] for label in frf.outputs])
-        block_index = (where, where) if isinstance(where, slice) else np.ix_(where, where)
-        matrices[block_index] += np.moveaxis(inverse(block[..., lines, :, :]), (-2, -1), (0, 1))
+        where = as_slice(np.array([index[label] for label in frf.outputs]))
+        matrices[outer_index(where, where)] += np.moveaxis(inverse(block[..., lines, :, :]), (-2, -1), (0, 1))
     if bushing is not None:
         for k, ((a, b), element) in enumerate(zip(assembly.pairs, assembly.bushings)):
             if element is None:
@@ -164,18 +164,12 @@ def _zero_matrices(batch: tuple[int, ...], n: int, batch_last: bool) -> np.ndarr
     return np.zeros(batch + (n, n), dtype=np.complex128)
 
 
-def _positions(indices: Sequence[int]) -> slice | list[int]:
-    """Consecutive ascending indices as a slice (a view, no gather), others as a list."""
-    if indices and list(indices) == list(range(indices[0], indices[0] + len(indices))):
-        return slice(indices[0], indices[0] + len(indices))
-    return list(indices)
-
-
 def _receptance(stiffness: np.ndarray, rows: Sequence[int], cols: Sequence[int],
                 tiny: bool) -> np.ndarray:
     """Rows ``rows`` and columns ``cols`` of the assembled receptance ``stiffness^-1``."""
     if tiny:
-        return entrywise.inverse(stiffness)[..., _positions(rows), :][..., _positions(cols)]
+        rows, cols = as_slice(np.array(rows)), as_slice(np.array(cols))
+        return entrywise.inverse(stiffness)[..., rows, :][..., cols]
     unit = np.zeros(stiffness.shape[:-1] + (len(cols),), dtype=np.complex128)
     unit[..., cols, np.arange(len(cols))] = 1.0
     return np.linalg.solve(stiffness, unit)[..., rows, :]
