@@ -48,9 +48,9 @@ from pipeline.compute import LocalBackend
 from pipeline.config import NoiseSection
 from pipeline.models import half_car
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
-from pipeline.noise import Perturbation, Proportional, placement_masks
+from pipeline.noise import Perturbation, Proportional, TrialRandom, placement_masks
 from pipeline.noise_study import (BAND_QUANTILES, NOISE_METHODS, STORE_DTYPE, NoiseProblem,
-                                  TrialSet, couple_all, run_trial_sets, trial_generator)
+                                  TrialSet, couple_all, run_trial_sets)
 
 #: A result passes its check below this error (relative to each component's peak).
 TOLERANCE = 1e-9
@@ -329,7 +329,7 @@ class NoiseStudy:
         for trial in range(self.n_trials):
             body, suspension = (block[lines] for block in self.noise.draw(
                 self.problem.blocks, self.problem.frequency,
-                trial_generator(self.SEED, *self.KEY, trial)))
+                TrialRandom(self.SEED, (*self.KEY, trial))))
             coupled = np.stack([self.kernel.plain(body, suspension, method)
                                 for method in NOISE_METHODS]).reshape(-1, n_lines, 16)
             error[:, trial] = np.abs(coupled - exact[lines]) * scale

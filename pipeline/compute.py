@@ -26,6 +26,7 @@ rescheduled on another worker by the scheduler.
 from __future__ import annotations
 
 import logging
+import os
 import re
 import sys
 import time
@@ -118,6 +119,9 @@ class Backend(ABC):
 
     #: What the backend runs on, for messages and the summary.
     name: str = "local"
+    #: Threads each task may use (the in-process backend: every core; Dask: one,
+    #: its worker processes are the parallelism).
+    task_threads: int = 1
 
     @abstractmethod
     def map(self, function: Callable[[Any, Any], Any], shared: Any,
@@ -154,10 +158,13 @@ class LocalBackend(Backend):
     ----------
     progress : bool
         Show a bar of completed tasks (only on a terminal).
+    threads : int
+        Threads each task may use; 0: the cores this process may run on.
     """
 
-    def __init__(self, *, progress: bool = False) -> None:
+    def __init__(self, *, progress: bool = False, threads: int = 0) -> None:
         self.progress = progress
+        self.task_threads = threads or len(os.sched_getaffinity(0))
 
     def map(self, function: Callable[[Any, Any], Any], shared: Any,
             tasks: Mapping[tuple[Hashable, ...], Any], *, description: str = ""

@@ -1,8 +1,8 @@
 """Noise models for subsystem FRFs, and where they are applied.
 
 A noise model turns the clean receptance block of one substructure, for one
-Monte Carlo trial, into a noisy one; every random number comes from the
-:class:`numpy.random.Generator` passed in.  Models compose: a
+Monte Carlo trial, into a noisy one; every random number comes from the trial's
+generators (:class:`TrialRandom`).  Models compose: a
 :class:`Perturbation` applies its models in order, keeps the clean value outside
 its placement mask and, when asked, makes the result reciprocal.
 
@@ -24,6 +24,12 @@ Models (``level`` is dimensionless):
     :func:`scipy.signal.welch`), with its ordinary coherence.  The error is
     largest where the response is small: at anti-resonances and low coherence.
 
+Random streams: per-line noise (``proportional``, ``floor``) is drawn in blocks
+of :data:`STREAM_LINES` lines, each block of each trial from a generator of its
+own, so a chunk of lines draws only the blocks it covers and the noise of a line
+does not depend on which other lines are drawn; draws that span the axis (gain
+errors, simulated test records) come from the trial's ``whole`` generator.
+
 Noise is drawn independently for every entry, so noisy data is not reciprocal
 (``Y_ij != Y_ji``) unless ``reciprocal=True`` copies the upper triangle of each
 block onto the lower one (only the entries ``i <= j`` are "measured").
@@ -34,7 +40,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 import scipy.fft
@@ -49,21 +55,79 @@ PLACEMENTS = ("all", "interface", "internal", "substructures")
 OVERSAMPLING = 2.56
 
 
+#: Lines per random stream of per-line noise (see the module docstring).
+STREAM_LINES = 512
+
+
+class TrialRandom:
+    """The random generators of one Monte Carlo trial.
+
+    ``whole``, from ``SeedSequence(seed, spawn_key=key)``, serves the draws that
+    span the whole axis; block ``j`` of :data:`STREAM_LINES` lines has its own
+    generator, from ``SeedSequence(seed, spawn_key=key + (j,))``, for per-line
+    noise.  Generators are created on first use and advance as they are drawn
+    from, so one instance must be drawn from in a fixed order
+    (:meth:`Perturbation.draw_trials` does).
+
+    Parameters
+    ----------
+    seed : int
+        Root of the seed sequence.
+    key : tuple of int
+        The trial's spawn key (the study's: case, level, trial).
+    """
+
+    def __init__(self, seed: int, key: Sequence[int]) -> None:
+        self.seed, self.key = seed, tuple(key)
+        self.whole = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=self.key))
+        self._blocks: dict[int, np.random.Generator] = {}
+
+    def block(self, index: int) -> np.random.Generator:
+        """The generator of lines ``index * STREAM_LINES`` to ``(index + 1) * STREAM_LINES``."""
+        if index not in self._blocks:
+            self._blocks[index] = np.random.default_rng(
+                np.random.SeedSequence(self.seed, spawn_key=self.key + (index,)))
+        return self._blocks[index]
+
+
 def complex_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     """Circular complex standard normal numbers, ``E|z|^2 = 1``, of the given shape."""
-    return complex_normal_trials([rng], shape)[0]
+    pairs = rng.standard_normal(tuple(shape) + (2,))  # (real, imaginary) adjacent
+    values = pairs.view(np.complex128)[..., 0]
+    values *= np.sqrt(0.5)
+    return values
 
 
-def complex_normal_trials(rngs: Sequence[np.random.Generator], shape: tuple[int, ...]
-                          ) -> np.ndarray:
-    """:func:`complex_normal` of each generator, stacked: shape ``(len(rngs),) + shape``.
+def line_normals(trials: Sequence[TrialRandom], lines: slice, shape: tuple[int, ...]
+                 ) -> np.ndarray:
+    """Circular complex standard normal numbers per trial and line, ``E|z|^2 = 1``.
 
-    Each generator fills its own slice in place, so the numbers are those of one
-    :func:`complex_normal` call per generator.
+    Each block of :data:`STREAM_LINES` lines that ``lines`` touches draws all its
+    lines from its own generator (``shape`` per line), and the touched lines are
+    kept: a line's numbers do not depend on ``lines``.
+
+    Parameters
+    ----------
+    trials : sequence of TrialRandom
+    lines : slice
+        Consecutive lines of the whole axis, ``start`` and ``stop`` given.
+    shape : tuple of int
+        Numbers per line.
+
+    Returns
+    -------
+    ndarray, shape (len(trials), n_lines) + shape, complex
     """
-    pairs = np.empty((len(rngs),) + tuple(shape) + (2,))  # (real, imaginary) adjacent
-    for rng, part in zip(rngs, pairs):
-        rng.standard_normal(out=part)
+    pairs = np.empty((len(trials), lines.stop - lines.start) + tuple(shape) + (2,))
+    for j in range(lines.start // STREAM_LINES, (lines.stop - 1) // STREAM_LINES + 1):
+        start, stop = j * STREAM_LINES, (j + 1) * STREAM_LINES
+        low, high = max(start, lines.start), min(stop, lines.stop)
+        for trial, out in zip(trials, pairs):
+            if (low, high) == (start, stop):   # a whole block: straight into place
+                trial.block(j).standard_normal(out=out[low - lines.start:high - lines.start])
+            else:
+                block = trial.block(j).standard_normal((STREAM_LINES,) + tuple(shape) + (2,))
+                out[low - lines.start:high - lines.start] = block[low - start:high - start]
     values = pairs.view(np.complex128)[..., 0]
     values *= np.sqrt(0.5)
     return values
@@ -73,11 +137,14 @@ class NoiseModel(ABC):
     """One source of FRF noise at a dimensionless ``level``."""
 
     level: float
+    #: Whether the noise on a line depends only on the values on that line (then a
+    #: chunk of lines is perturbed without the rest of the axis).
+    line_local: ClassVar[bool] = True
 
     @abstractmethod
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:
-        """Noisy copy of one substructure's receptance for one trial.
+        """Noisy copy of one substructure's receptance, drawing from ``rng``.
 
         Parameters
         ----------
@@ -86,7 +153,7 @@ class NoiseModel(ABC):
         frequency : ndarray, shape (n_freq,)
             Hz.
         rng : numpy.random.Generator
-            The trial's generator; the model draws a fixed amount from it.
+            The model draws a fixed amount from it.
 
         Returns
         -------
@@ -94,23 +161,29 @@ class NoiseModel(ABC):
         """
 
     def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
-        """Noisy copies for a batch of trials, each drawing from its own generator.
+                       trials: Sequence[TrialRandom], lines: slice) -> np.ndarray:
+        """Noisy copies for a batch of trials on a run of lines (the study's draws).
 
         Parameters
         ----------
-        values : ndarray, shape (n_freq, n_out, n_in) or (n_trials, n_freq, n_out, n_in)
-            Receptance in m/N, the same for every trial or one per trial.
-        frequency : ndarray, shape (n_freq,)
-        rngs : sequence of numpy.random.Generator
-            One per trial; each draws what :meth:`perturb` would.
+        values : ndarray, shape (n_lines, n_out, n_in) or (n_trials, n_lines, n_out, n_in)
+            Receptance (m/N) on ``lines``, the same for every trial or one per trial.
+        frequency : ndarray, shape (n_lines,)
+            Hz, on ``lines``.
+        trials : sequence of TrialRandom
+            One per trial.
+        lines : slice
+            Where ``values`` lie on the whole axis; the whole axis unless
+            :attr:`line_local`.
 
         Returns
         -------
-        ndarray, shape (n_trials, n_freq, n_out, n_in), complex
+        ndarray, shape (n_trials, n_lines, n_out, n_in), complex
+
+        This default draws :meth:`perturb` from each trial's ``whole`` generator.
         """
         return np.stack([self.perturb(values if values.ndim == 3 else values[t], frequency,
-                                      rng) for t, rng in enumerate(rngs)])
+                                      trial.whole) for t, trial in enumerate(trials)])
 
     def variance(self, values: np.ndarray) -> np.ndarray | None:
         """``E|dY_ij|^2`` per line and entry, shape (n_freq, n_out, n_in), in (m/N)^2.
@@ -134,11 +207,14 @@ class AdditiveGaussian(NoiseModel):
 
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:
-        return self.perturb_trials(values, frequency, [rng])[0]
+        return values + self.std(values) * complex_normal(rng, values.shape)
 
     def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       rngs: Sequence[np.random.Generator]) -> np.ndarray:
-        return values + self.std(values) * complex_normal_trials(rngs, values.shape[-3:])
+                       trials: Sequence[TrialRandom], lines: slice) -> np.ndarray:
+        noise = line_normals(trials, lines, values.shape[-2:])
+        noise *= self.std(values)
+        noise += values
+        return noise
 
     def variance(self, values: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.std(values) ** 2, values.shape)
@@ -159,6 +235,7 @@ class Floor(AdditiveGaussian):
     """Additive complex Gaussian error with std ``level * max_f |Y_ij|``."""
 
     level: float
+    line_local: ClassVar[bool] = False  # its std is a maximum over the axis
 
     def std(self, values: np.ndarray) -> np.ndarray:
         return self.level * np.abs(values).max(axis=-3, keepdims=True)
@@ -206,6 +283,7 @@ class TestRig(NoiseModel):
     """
 
     __test__ = False  # not a pytest test class, despite its name
+    line_local: ClassVar[bool] = False  # one time record spans every line
 
     level: float
     averages: int = 16
@@ -451,47 +529,59 @@ class Perturbation:
     reciprocal: bool = False
 
     def draw(self, blocks: Sequence[np.ndarray], frequency: np.ndarray,
-             rng: np.random.Generator) -> list[np.ndarray]:
-        """One trial's noisy blocks.
+             trial: TrialRandom) -> list[np.ndarray]:
+        """One trial's noisy blocks on the whole axis.
 
         Parameters
         ----------
         blocks : sequence of ndarray, each shape (n_freq, n_out_s, n_in_s)
             Clean receptances, m/N.
         frequency : ndarray, shape (n_freq,)
-        rng : numpy.random.Generator
-            The trial's generator.  The amount drawn does not depend on the
+        trial : TrialRandom
+            The trial's generators.  The amount drawn does not depend on the
             placement, so the same seed gives the same draws for any mask.
 
         Returns
         -------
         list of ndarray, each shape (n_freq, n_out_s, n_in_s)
         """
-        return [block[0] for block in self.draw_trials(blocks, frequency, [rng])]
+        return [block[0] for block in self.draw_trials(blocks, frequency, [trial])]
 
     def draw_trials(self, blocks: Sequence[np.ndarray], frequency: np.ndarray,
-                    rngs: Sequence[np.random.Generator]) -> list[np.ndarray]:
-        """The noisy blocks of a batch of trials, the same numbers as :meth:`draw` per trial.
+                    trials: Sequence[TrialRandom], lines: slice = slice(None)
+                    ) -> list[np.ndarray]:
+        """The noisy blocks of a batch of trials on ``lines``: those of :meth:`draw` there.
+
+        When every model is :attr:`NoiseModel.line_local`, only the lines asked for
+        are perturbed (and only their random streams drawn); otherwise the whole
+        axis is, and ``lines`` kept.
 
         Parameters
         ----------
         blocks : sequence of ndarray, each shape (n_freq, n_out_s, n_in_s)
             Clean receptances, m/N.
         frequency : ndarray, shape (n_freq,)
-        rngs : sequence of numpy.random.Generator
-            One generator per trial.
+        trials : sequence of TrialRandom
+            One per trial.
+        lines : slice
+            Consecutive lines (default: all).
 
         Returns
         -------
-        list of ndarray, each shape (n_trials, n_freq, n_out_s, n_in_s)
+        list of ndarray, each shape (n_trials, n_lines, n_out_s, n_in_s)
         """
+        lines = slice(*lines.indices(frequency.size)[:2])
+        span = lines if all(m.line_local for m in self.models) else slice(0, frequency.size)
         noisy = []
         for block, mask in zip(blocks, self.masks):
-            values = block
+            values = clean = block[span]
             for model in self.models:
-                values = model.perturb_trials(values, frequency, rngs)
-            values = np.where(mask, values, block)
-            noisy.append(make_reciprocal(values) if self.reciprocal else values)
+                values = model.perturb_trials(values, frequency[span], trials, span)
+            if not mask.all():
+                values = np.where(mask, values, clean)
+            if self.reciprocal:
+                values = make_reciprocal(values)
+            noisy.append(values[:, lines.start - span.start:lines.stop - span.start])
         return noisy
 
     def variance(self, blocks: Sequence[np.ndarray]) -> list[np.ndarray] | None:

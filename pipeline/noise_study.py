@@ -12,10 +12,12 @@ with ``G = B Y B^T``, ``P = I - Y B^T G^-1 B`` and ``Q = I - B^T G^-1 B Y``, the
 coupled error is ``dY_c = P dY Q`` to first order.
 
 Reproducibility: the draws of trial ``t`` of level ``l`` of case ``c`` come from
-``numpy.random.SeedSequence(seed, spawn_key=(c, l, t))`` alone, the trial's
-generator covers the whole frequency axis, and statistics are taken over the full
-trial axis; so the same seed gives bitwise the same statistics whatever the
-trial batch size and frequency chunking.
+its :class:`pipeline.noise.TrialRandom` ``(seed, (c, l, t))`` alone (one stream
+per block of :data:`pipeline.noise.STREAM_LINES` lines for per-line noise, one
+for the draws that span the axis), every trial and component is reduced on its
+own, and statistics are taken over the full trial axis; so the same seed gives
+bitwise the same statistics whatever the trial batch size, frequency chunking and
+number of threads.
 
 Tasks: a study is a list of :class:`TrialSet` (one per case and level), each split
 into line chunks; a task (:class:`ChunkTask`, key ``trial_set.key + (chunk,)``)
@@ -24,7 +26,14 @@ statistics of those lines (:func:`chunk_statistics`).  The medians and 95th
 percentiles need all trials of a line at once, so tasks split the lines, not the
 trials: placing the chunks side by side (:func:`merge_chunks`) is exact, and the
 result is bitwise that of one in-process pass, on any :mod:`pipeline.compute`
-backend.  The price: each chunk draws its trials' noise again for the whole axis.
+backend.  A chunk draws only the noise streams of its lines, unless a noise model
+spans the axis (``floor``, ``test-rig``) or a variant filters the whole axis.
+
+Small systems (:data:`pipeline.noise_kernel.MAX_DOFS`) are coupled and reduced to
+errors by the compiled kernel of :mod:`pipeline.noise_kernel`, one pass per tile
+of lines; larger ones and regularised variants by the array code of
+:mod:`pipeline.coupling` (:func:`couple_variant`).  Both give the same numbers to
+round-off (the tests compare them).
 
 Methods:
 ``lm-fbs``
@@ -47,6 +56,7 @@ spawn key of its case and level.
 from __future__ import annotations
 
 import logging
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -65,7 +75,9 @@ from pipeline.coupling.primal import primal_values
 from pipeline.coupling.regularise import interface_matrix, regularised_values
 from pipeline.errors import ConfigError, DimensionError, FilterError
 from pipeline.frf import FRF
-from pipeline.noise import (MODEL_CLASSES, Perturbation, TestRig, placement_masks)
+from pipeline.noise import (MODEL_CLASSES, STREAM_LINES, Perturbation, TestRig, TrialRandom,
+                            placement_masks)
+from pipeline.noise_kernel import KernelPlan, couple_and_store
 from pipeline.noise_variants import NONE, Variant, check_variants, variants_of
 
 logger = logging.getLogger(__name__)
@@ -103,9 +115,6 @@ COUPLERS: dict[str, Callable[..., np.ndarray]] = {"lm-fbs": _lm_fbs, "primal": _
 JETMUNDSEN_ROWS = {"jetmundsen": "transposed", "jetmundsen-measured": "measured"}
 
 
-def trial_generator(seed: int, case: int, level: int, trial: int) -> np.random.Generator:
-    """The generator of one trial: ``SeedSequence(seed, spawn_key=(case, level, trial))``."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(case, level, trial)))
 
 
 # ----------------------------------------------------------------- setup
@@ -216,10 +225,14 @@ class LevelStatistics:
 
 
 def draw_trials(problem: NoiseProblem, noise: Perturbation, seed: int,
-                key: tuple[int, int], trials: range) -> list[np.ndarray]:
-    """Noisy blocks of a batch of trials, each shape (n_trials, n_freq, n_out_s, n_in_s)."""
+                key: tuple[int, int], trials: range, lines: slice = slice(None)
+                ) -> list[np.ndarray]:
+    """Noisy blocks of a batch of trials on ``lines``, each (n_trials, n_lines, n_out_s, n_in_s).
+
+    Trial ``t`` draws from ``TrialRandom(seed, key + (t,))``.
+    """
     return noise.draw_trials(problem.blocks, problem.frequency,
-                             [trial_generator(seed, *key, t) for t in trials])
+                             [TrialRandom(seed, (*key, t)) for t in trials], lines)
 
 
 def couple_all(problem: NoiseProblem, blocks: Sequence[np.ndarray], methods: Sequence[str],
@@ -274,9 +287,9 @@ class Chunking:
 
     Three quarters of the budget hold the per-trial errors of a chunk of lines
     (float32, needed whole for the quantiles), one quarter a batch of trials.
-    Every trial draws its noise for the whole axis (so the draws do not depend on
-    the chunking); with more than one chunk the draws, and a variant's filter, are
-    repeated per chunk.
+    Chunks of at least :data:`pipeline.noise.STREAM_LINES` lines are whole
+    multiples of it, so that no noise stream is drawn by two chunks; noise that
+    spans the axis, and a variant's filter, are repeated per chunk.
     """
 
     batch_trials: int
@@ -295,6 +308,8 @@ class Chunking:
         per_line = STORE_DTYPE.itemsize * 2 * n_methods * n_comp * n_trials
         chunk = int(max(1, min(n_lines, max_lines or n_lines,
                                0.75 * memory_budget_mb * 1e6 // per_line)))
+        if STREAM_LINES <= chunk < n_lines:
+            chunk -= chunk % STREAM_LINES
         values = sum(block[0].size for block in problem.blocks)
         per_trial = 16 * (2 * n_lines * values + 6 * chunk * n_methods *
                           len(problem.outputs) * len(problem.inputs))
@@ -348,11 +363,16 @@ class TrialSet:
 
 @dataclass(frozen=True)
 class ChunkTask:
-    """Every trial of a :class:`TrialSet` on one chunk of lines: one backend task."""
+    """Every trial of a :class:`TrialSet` on one chunk of lines: one backend task.
+
+    ``threads`` threads share its trials (each its own contiguous run, in batches
+    of ``batch_trials``) and then its components.
+    """
 
     trials: TrialSet
     lines: slice
     batch_trials: int
+    threads: int = 1
 
 
 @dataclass(frozen=True)
@@ -382,35 +402,96 @@ class ChunkStatistics:
 def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
     """Couple every trial of ``task`` on its lines and reduce them to statistics.
 
-    Every trial draws its noise for the whole axis and keeps the task's lines, so
-    the statistics of a line do not depend on the chunk it is computed in; the
-    quantiles are taken over the full trial axis, held whole on the chunk.
+    A line's noise does not depend on the lines drawn with it, so the statistics
+    of a line do not depend on the chunk it is computed in; the quantiles are
+    taken over the full trial axis, held whole on the chunk.  Each trial and each
+    component is computed alone, so the numbers do not depend on the batch size
+    or the number of threads either.
     """
     trials, lines = task.trials, task.lines
-    methods, n_trials = trials.methods, trials.n_trials
+    n_trials, n_methods = trials.n_trials, len(trials.methods)
     exact = problem.exact_components().T                       # (component, line)
     peak = np.abs(exact).max(axis=1)
-    n_lines = lines.stop - lines.start
     # (method, component, trial, line): each batch is written as contiguous runs
-    error = np.empty((len(methods), len(problem.components), n_trials, n_lines), STORE_DTYPE)
+    error = np.empty((n_methods, len(problem.components), n_trials, lines.stop - lines.start),
+                     STORE_DTYPE)
     magnitude = np.empty_like(error)
-    difference = np.zeros(len(methods))
-    modes = []
-    for first in range(0, n_trials, task.batch_trials):
-        batch = range(first, min(first + task.batch_trials, n_trials))
-        blocks, found = trials.variant.filtered(
-            problem.assembly.frfs,
-            draw_trials(problem, trials.noise, trials.seed, trials.key, batch), batch)
-        coupled = couple_variant(problem, [b[:, lines] for b in blocks], trials.variant,
-                                 methods, trials.memory_budget_mb)[0]
-        modes.append(found)
-        _store_errors(coupled, exact[:, lines], peak, (error, magnitude, difference),
-                      slice(first, batch.stop))
-    rms = _rms_over_trials(error)
-    median, p95 = sorted_quantiles(error, (0.5, 0.95), axis=-2)
-    ratio = sorted_quantiles(magnitude, BAND_QUANTILES, axis=-2)
+    plan = kernel_plan(problem, trials)
+
+    def couple_trials(part: range) -> tuple[np.ndarray, list[np.ndarray]]:
+        difference, modes = np.zeros(n_methods), []
+        for first in range(part.start, part.stop, task.batch_trials):
+            batch = range(first, min(first + task.batch_trials, part.stop))
+            drawn = lines if trials.variant.filter is None else slice(None)  # filters see the axis
+            blocks, found = trials.variant.filtered(
+                problem.assembly.frfs,
+                draw_trials(problem, trials.noise, trials.seed, trials.key, batch, drawn), batch)
+            if drawn != lines:
+                blocks = [b[:, lines] for b in blocks]
+            if plan is None:
+                coupled = couple_variant(problem, blocks, trials.variant, trials.methods,
+                                         trials.memory_budget_mb)[0]
+                _store_errors(coupled, exact[:, lines], peak, (error, magnitude, difference),
+                              slice(first, batch.stop))
+            else:
+                np.maximum(difference, couple_and_store(plan, blocks, lines, exact[:, lines],
+                                                        peak, error, magnitude, first),
+                           out=difference)
+            modes.append(found)
+        return difference, modes
+
+    parts = _split(range(n_trials), task.threads)
+    rows = (error.reshape(-1, *error.shape[2:]), magnitude.reshape(-1, *error.shape[2:]))
+    with ThreadPoolExecutor(task.threads) as pool:
+        coupled = list(pool.map(couple_trials, parts))
+        reduced = list(pool.map(_row_statistics, *rows))
+    median, p95, rms, ratio = (np.stack(a).reshape(error.shape[:2] + a[0].shape)
+                               for a in zip(*reduced))
+    ratio = np.moveaxis(ratio, 2, 0)
     median, p95, rms, ratio = (np.swapaxes(a, -1, -2) for a in (median, p95, rms, ratio))
-    return ChunkStatistics(median, p95, rms, ratio, difference, np.concatenate(modes))
+    return ChunkStatistics(median, p95, rms, ratio,
+                           np.max([d for d, _ in coupled], axis=0),
+                           np.concatenate([m for _, found in coupled for m in found]))
+
+
+def kernel_plan(problem: NoiseProblem, trials: TrialSet) -> KernelPlan | None:
+    """The compiled kernel's plan for these trials, or None for the numpy path.
+
+    The numpy path couples regularised variants and systems larger than
+    :data:`pipeline.noise_kernel.MAX_DOFS`.
+    """
+    if trials.variant.regularisation is not None:
+        return None
+    return KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                         problem.component_index(), trials.methods)
+
+
+def _split(trials: range, parts: int) -> list[range]:
+    """At most ``parts`` contiguous, nonempty runs of ``trials``, in order."""
+    bounds = np.linspace(trials.start, trials.stop, min(parts, len(trials)) + 1).astype(int)
+    return [range(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _row_statistics(error: np.ndarray, magnitude: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Median, p95, RMS of one component's errors and the band quantiles of its ratios.
+
+    Each line's trials are copied into one contiguous row and sorted there (numpy
+    sorts a strided axis through a buffer, about 1.5x slower).  The RMS is summed
+    over the sorted row: a fixed order for every line, whatever the chunk.
+
+    Parameters
+    ----------
+    error, magnitude : ndarray, shape (n_trials, n_lines), float32
+
+    Returns
+    -------
+    median, p95, rms : ndarray, shape (n_lines,)
+    ratio : ndarray, shape (len(BAND_QUANTILES), n_lines)
+    """
+    by_line = np.ascontiguousarray(error.T)
+    median, p95 = sorted_quantiles(by_line, (0.5, 0.95))
+    rms = np.sqrt(np.mean(np.square(by_line, dtype=np.float64), axis=-1))
+    return median, p95, rms, sorted_quantiles(np.ascontiguousarray(magnitude.T), BAND_QUANTILES)
 
 
 def _store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
@@ -445,27 +526,6 @@ def _store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
             if m:
                 np.abs(np.subtract(values, reference, out=shift), out=size)
                 difference[m] = max(difference[m], size.max() / peak[c])
-
-
-def _rms_over_trials(error: np.ndarray) -> np.ndarray:
-    """RMS over axis -2 (trials), summed trial by trial in float64.
-
-    One fixed summation order for every line, whatever the chunk's width: numpy's
-    own reduction switches to pairwise summation when the lines axis has length 1,
-    which would make the result depend on the line chunking.
-
-    Parameters
-    ----------
-    error : ndarray, shape (..., n_trials, n_lines)
-
-    Returns
-    -------
-    ndarray, shape (..., n_lines), float64
-    """
-    total = np.zeros(error.shape[:-2] + error.shape[-1:])
-    for trial in np.moveaxis(error, -2, 0):
-        total += np.square(trial, dtype=np.float64)
-    return np.sqrt(total / error.shape[-2])
 
 
 def sorted_quantiles(values: np.ndarray, quantiles: Sequence[float], axis: int = -1
@@ -503,15 +563,20 @@ def sorted_quantiles(values: np.ndarray, quantiles: Sequence[float], axis: int =
     return np.stack(found)
 
 
-def chunk_tasks(problem: NoiseProblem, trial_sets: Sequence[TrialSet], max_lines: int = 0
-                ) -> dict[tuple[int, ...], ChunkTask]:
-    """The backend tasks of ``trial_sets``: key ``key + (variant name, chunk index)``."""
+def chunk_tasks(problem: NoiseProblem, trial_sets: Sequence[TrialSet], max_lines: int = 0,
+                threads: int = 1) -> dict[tuple[int, ...], ChunkTask]:
+    """The backend tasks of ``trial_sets``: key ``key + (variant name, chunk index)``.
+
+    Each task may use ``threads`` threads; a batch size derived from the memory
+    budget is shared out among them.
+    """
     tasks = {}
     for trials in trial_sets:
         plan = trials.chunking(problem, max_lines)
+        batch = plan.batch_trials if trials.batch_trials else max(1, plan.batch_trials // threads)
         for index, lines in enumerate(plan.line_chunks(problem.frequency.size)):
-            tasks[trials.key + (trials.variant.name, index)] = ChunkTask(trials, lines,
-                                                                         plan.batch_trials)
+            tasks[trials.key + (trials.variant.name, index)] = ChunkTask(trials, lines, batch,
+                                                                         threads)
     return tasks
 
 
@@ -547,7 +612,7 @@ def run_trial_sets(problem: NoiseProblem, trial_sets: Sequence[TrialSet], backen
     The tasks, one per (trial set, line chunk), run on ``backend`` with the
     problem as the shared object; only their statistics come back.
     """
-    tasks = chunk_tasks(problem, trial_sets, max_lines)
+    tasks = chunk_tasks(problem, trial_sets, max_lines, backend.task_threads)
     results = backend.map(chunk_statistics, problem, tasks, description=description)
     return [merge_chunks(problem, [(task.lines, results[key]) for key, task in tasks.items()
                                    if task.trials is trials])

@@ -9,8 +9,8 @@ import scipy.signal
 from tests.noise_helpers import INTERFACES, half_car_problem
 from pipeline.errors import DimensionError
 from pipeline.models.lumped import LumpedBuilder
-from pipeline.noise import (Calibration, Floor, Perturbation, Proportional, TestRig,
-                            _segment_spectra, make_reciprocal, placement_masks)
+from pipeline.noise import (STREAM_LINES, Calibration, Floor, Perturbation, Proportional, TestRig,
+                            TrialRandom, _segment_spectra, make_reciprocal, placement_masks)
 
 FREQUENCY = np.linspace(0.05, 30.0, 300)
 
@@ -55,8 +55,8 @@ def test_placement_masks_and_draws_independent_of_placement():
     assert not chosen[0].any() and chosen[1].all()
     everywhere = Perturbation((Proportional(0.01),), placement_masks(frfs, INTERFACES, "all"))
     inside = Perturbation((Proportional(0.01),), internal)
-    full = everywhere.draw(problem.blocks, FREQUENCY, np.random.default_rng(5))
-    part = inside.draw(problem.blocks, FREQUENCY, np.random.default_rng(5))
+    full = everywhere.draw(problem.blocks, FREQUENCY, TrialRandom(5, ()))
+    part = inside.draw(problem.blocks, FREQUENCY, TrialRandom(5, ()))
     for clean, a, b, mask in zip(problem.blocks, full, part, internal):
         np.testing.assert_array_equal(b[:, mask], a[:, mask])      # same draws where noisy
         np.testing.assert_array_equal(b[:, ~mask], clean[:, ~mask])
@@ -80,7 +80,7 @@ def test_noisy_data_is_not_reciprocal_by_default():
     problem = half_car_problem(FREQUENCY)
     noise = Perturbation((Proportional(0.01),),
                          placement_masks(problem.assembly.frfs, INTERFACES, "all"))
-    noisy = noise.draw(problem.blocks, FREQUENCY, np.random.default_rng(1))[0]
+    noisy = noise.draw(problem.blocks, FREQUENCY, TrialRandom(1, ()))[0]
     assert not np.allclose(noisy[:, 0, 1], noisy[:, 1, 0])
 
 
@@ -131,3 +131,27 @@ def test_test_rig_needs_a_uniform_axis():
     frequency = np.array([1.0, 2.0, 4.0])
     with pytest.raises(DimensionError, match="uniformly spaced"):
         TestRig(0.01).grid(frequency)
+
+
+N_LINES = 2 * STREAM_LINES + 76
+
+
+@pytest.mark.parametrize("lines", [slice(0, N_LINES), slice(0, STREAM_LINES),
+                                   slice(300, 2 * STREAM_LINES + 6),
+                                   slice(2 * STREAM_LINES, N_LINES), slice(7, 8)])
+def test_a_run_of_lines_draws_the_numbers_of_the_whole_axis(lines):
+    """Per-line noise is drawn per block of STREAM_LINES lines: any run of lines gets
+    the whole axis's numbers there, for line-local (proportional) and axis-wide (floor)
+    models, and the amount drawn from each stream does not depend on the run."""
+    frequency = np.linspace(0.05, 30.0, N_LINES)
+    problem = half_car_problem(frequency)
+    masks = placement_masks(problem.assembly.frfs, INTERFACES, "all")
+    for models in ((Proportional(0.01),), (Floor(0.01), Proportional(0.01))):
+        noise = Perturbation(models, masks)
+        trials = [TrialRandom(3, (0, 0, t)) for t in range(2)]
+        whole = noise.draw_trials(problem.blocks, frequency, trials)
+        again = [TrialRandom(3, (0, 0, t)) for t in range(2)]
+        part = noise.draw_trials(problem.blocks, frequency, again, lines)
+        for a, b in zip(whole, part):
+            assert b.shape == (2, lines.stop - lines.start) + a.shape[2:]
+            np.testing.assert_array_equal(b, a[:, lines])

@@ -7,13 +7,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tests.noise_helpers import ALL_COMPONENTS, DOFS, INTERFACES, half_car_problem, paper_parameters
+from tests.noise_helpers import (ALL_COMPONENTS, DOFS, INTERFACES, half_car_problem,
+                                 paper_parameters, proportional_everywhere)
 from pipeline.config import NoiseCase, NoiseSection, TestRigSection
-from pipeline.noise import Perturbation, Proportional, placement_masks
+from pipeline.compute import LocalBackend
+from pipeline.noise import STREAM_LINES, Perturbation, Proportional, placement_masks
 from pipeline.noise_findings import findings, summary_block
-from pipeline.noise_study import (BAND_QUANTILES, NOISE_COLUMNS, couple_all, draw_trials,
-                                  linear_variance, noise_table, run_noise_study,
-                                  sorted_quantiles)
+from pipeline.noise_study import (BAND_QUANTILES, NOISE_COLUMNS, NOISE_METHODS, TrialSet,
+                                  couple_all, draw_trials, linear_variance, noise_table,
+                                  run_noise_study, sorted_quantiles)
 
 PAPER_COMPONENTS = (("u3", "u3"), ("u4", "u4"), ("u1", "u2"))
 
@@ -134,3 +136,27 @@ def test_same_seed_different_batch_sizes_give_identical_tables(tmp_path):
     assert all(table == tables[0] for table in tables[1:])
     other = run_noise_study(problem, _small_section(seed=43), [1.0])
     assert not noise_table(other).equals(noise_table(result))
+
+
+def test_statistics_do_not_depend_on_threads_or_line_chunks(tmp_path):
+    """1100 lines (three noise streams per trial): one chunk, chunks of 512 lines (911 by
+    the budget, rounded to whole streams) and of 100 lines (streams cut across chunks),
+    on one or two threads; ``floor`` spans the axis and is drawn whole per chunk."""
+    problem = half_car_problem(np.linspace(0.05, 30.0, 1100), PAPER_COMPONENTS)
+    section = NoiseSection(seed=7, trials=6, cases=(
+        NoiseCase(models=("proportional",), levels=(0.02,), name="line"),
+        NoiseCase(models=("floor",), levels=(0.01,), name="axis")))
+    runs = [({}, LocalBackend(threads=1), 0), ({}, LocalBackend(threads=2), 0),
+            ({"memory_budget_mb": 0.7}, LocalBackend(threads=2), 0),
+            ({}, LocalBackend(threads=2), 100)]
+    tables = []
+    for changes, backend, chunk_lines in runs:
+        result = run_noise_study(problem, dataclasses.replace(section, **changes), [1.0],
+                                 backend=backend, chunk_lines=chunk_lines)
+        path = tmp_path / f"noise-{len(tables)}.parquet"
+        noise_table(result).to_parquet(path, index=False)
+        tables.append(path.read_bytes())
+    assert all(table == tables[0] for table in tables[1:])
+    plan = TrialSet(proportional_everywhere(problem), 7, (0, 0), 6, NOISE_METHODS, 0.7
+                    ).chunking(problem)
+    assert plan.chunk_lines == STREAM_LINES     # 911 lines fit the budget

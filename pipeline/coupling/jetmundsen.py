@@ -46,7 +46,7 @@ Sides = tuple[list[tuple[int, int]], list[tuple[int, int]]]
 Places = list[tuple[np.ndarray, np.ndarray]]
 
 
-def _interface(assembly: Assembly) -> Sides:
+def interface_sides(assembly: Assembly) -> Sides:
     """Interface DoFs of A and of B as ``(output position, input position)``, pair order."""
     if len(assembly.frfs) != 2:
         raise DimensionError(
@@ -94,7 +94,7 @@ def jetmundsen_values(
     unknown = [v for v in row_blocks if v not in ROW_BLOCKS]
     if unknown:
         raise DimensionError(f"row_blocks must be among {ROW_BLOCKS}, got {unknown}")
-    sides = _interface(assembly)
+    sides = interface_sides(assembly)
     places = [_places(assembly, sides, labels, axis)
               for labels, axis in ((outputs, "output"), (inputs, "input"), (inputs, "output"))]
     bushing = assembly.bushing_receptance()

@@ -1,0 +1,473 @@
+"""Compiled Monte Carlo kernel: every coupling method and the error store in one pass.
+
+A noise study couples ``n_trials x n_lines`` tiny systems (the half-car: 6 DoFs,
+2 interface pairs) by four methods and keeps two float32 numbers per method,
+component, trial and line.  Evaluated with numpy, every step is a pass over
+memory of its own (about a thousand per system); here one compiled function
+(numba) takes a tile of :data:`TILE` lines of one trial at a time, forms what
+each method needs from a table of signed block entries, solves, and writes the
+errors: nothing of the size of the coupled results reaches memory.  Its inner
+loops run over the lines of the tile, so they are vectorised, and every step is
+free of per-line branches.
+
+The maths is that of :mod:`pipeline.coupling` (the tests compare the two):
+
+``lm-fbs`` (0)
+    ``H = U - C (G^-1 R)`` with ``G = B Y B^T``, ``C = (Y B^T)[outputs]``,
+    ``R = (B Y)[:, inputs]`` and ``U = Y[outputs, inputs]``.
+``jetmundsen`` (1)
+    Eq. 10 as printed: ``R`` replaced by the transpose of the column block at the
+    inputs, solved together with ``lm-fbs`` (one factorisation of ``G``).
+``jetmundsen-measured`` (2)
+    ``H = U - (C G^-1) R``: the same algebra as ``lm-fbs``, associated the other
+    way (``G^T`` factorised for ``C^T``), so the two differ by round-off only.
+``primal`` (3)
+    ``Z = sum_s L_s^T Y_s^-1 L_s`` (plus the bushings), ``H = Z^-1`` at the
+    requested rows and columns.
+
+Solves are Gaussian elimination with partial pivoting done per line by
+compare-and-select (the row with the largest pivot magnitude is selected
+without a branch), then back substitution.
+
+The kernel is compiled on first use and cached on disk by numba (a few seconds,
+once per Python environment).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from pipeline.coupling.jetmundsen import interface_sides
+from pipeline.coupling.primal import assembled_dofs
+from pipeline.errors import DimensionError
+
+#: Method codes of the kernel, in :data:`pipeline.noise_study.NOISE_METHODS` order.
+METHOD_CODES = {"lm-fbs": 0, "jetmundsen": 1, "jetmundsen-measured": 2, "primal": 3}
+#: Largest system the kernel takes: DoFs of every substructure, of the assembly,
+#: interface pairs and requested outputs and inputs.  Beyond it the per-line
+#: arithmetic (``n^3``) outweighs the passes over memory that the kernel saves.
+MAX_DOFS = 12
+#: Lines per tile: every working vector of a tile stays in the core's cache.
+TILE = 64
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": True}
+
+
+@dataclass(frozen=True, eq=False)
+class KernelPlan:
+    """What the kernel reads, built once per problem and method list.
+
+    Attributes
+    ----------
+    methods : ndarray of int, shape (n_methods,)
+        :data:`METHOD_CODES`, in the study's order.
+    offsets : ndarray of int, shape (n_entries + 1,)
+        Entry ``q`` of the matrices ``G`` (k x k), ``C`` (n_out x k), ``R`` and its
+        transposed form (k x n_in each) and ``U`` (n_out x n_in), row-major in that
+        order, is the sum of the terms ``offsets[q]:offsets[q + 1]``.
+    block, row, col : ndarray of int, shape (n_terms,)
+        Substructure and position of each term's receptance entry.
+    sign : ndarray of float, shape (n_terms,)
+    n_interface, n_outputs, n_inputs : int
+    primal_index : ndarray of int, shape (n_substructures, max n_s)
+        Assembled DoF of each substructure DoF (primal only).
+    primal_rows, primal_cols : ndarray of int
+        Assembled DoFs of the outputs and inputs.
+    n_primal : int
+        Assembled DoFs.
+    flexible : ndarray of int, shape (n_bushings, 3)
+        Pair index and the two assembled DoFs of every bushing.
+    bushing : ndarray, shape (n_freq, n_interface), complex
+        Bushing receptance per pair (zero for rigid pairs).
+    components : tuple of two ndarray of int
+        Output and input position of every component.
+    block_shapes : tuple of (int, int)
+        Outputs and inputs of every substructure block.
+    """
+
+    methods: np.ndarray
+    offsets: np.ndarray
+    block: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+    sign: np.ndarray
+    n_interface: int
+    n_outputs: int
+    n_inputs: int
+    primal_index: np.ndarray
+    primal_rows: np.ndarray
+    primal_cols: np.ndarray
+    n_primal: int
+    flexible: np.ndarray
+    bushing: np.ndarray
+    components: tuple[np.ndarray, np.ndarray]
+    block_shapes: tuple[tuple[int, int], ...]
+
+    @classmethod
+    def of(cls, assembly, outputs: Sequence[str], inputs: Sequence[str],
+           components: tuple[np.ndarray, np.ndarray], methods: Sequence[str]
+           ) -> KernelPlan | None:
+        """The plan for ``methods`` on ``assembly``, or None when the system is too large.
+
+        Raises the coupling modules' own errors for a method that cannot couple the
+        assembly (Jetmundsen on other than two substructures, primal on a
+        non-square block).
+        """
+        sizes = [max(len(f.outputs), len(f.inputs)) for f in assembly.frfs]
+        k = len(assembly.pairs)
+        if max(*sizes, k, len(outputs), len(inputs), sum(sizes) - k) > MAX_DOFS:
+            return None
+        if any(m.startswith("jetmundsen") for m in methods):
+            interface_sides(assembly)
+        index = assembled_dofs(assembly) if "primal" in methods else {}
+        terms = _entry_terms(assembly, outputs, inputs)
+        offsets = np.cumsum([0] + [len(t) for t in terms])
+        flat = [term for entry in terms for term in entry]
+        block, row, col = (np.array([t[i] for t in flat], dtype=np.intp).reshape(-1)
+                           for i in range(3))
+        primal_index = np.zeros((len(sizes), max(sizes)), dtype=np.intp)
+        for s, frf in enumerate(assembly.frfs):
+            primal_index[s, :len(frf.outputs)] = [index.get(label, 0) for label in frf.outputs]
+        flexible = np.array([(p, index[a], index[b]) for p, ((a, b), element)
+                             in enumerate(zip(assembly.pairs, assembly.bushings))
+                             if element is not None and index], dtype=np.intp).reshape(-1, 3)
+        bushing = assembly.bushing_receptance()
+        if bushing is None:
+            bushing = np.zeros((assembly.frfs[0].frequency.size, k), dtype=np.complex128)
+        return cls(np.array([METHOD_CODES[m] for m in methods], dtype=np.intp),
+                   offsets.astype(np.intp), block, row, col,
+                   np.array([t[3] for t in flat], dtype=np.float64),
+                   k, len(outputs), len(inputs), primal_index,
+                   np.array([index.get(label, 0) for label in outputs], dtype=np.intp),
+                   np.array([index.get(label, 0) for label in inputs], dtype=np.intp),
+                   max(index.values(), default=0) + 1, flexible, bushing,
+                   tuple(np.asarray(c, dtype=np.intp) for c in components),
+                   tuple((len(f.outputs), len(f.inputs)) for f in assembly.frfs))
+
+
+Term = tuple[int, int, int, float]
+
+
+def _entry_terms(assembly, outputs: Sequence[str], inputs: Sequence[str]
+                 ) -> list[list[Term]]:
+    """Signed block entries ``(substructure, row, col, sign)`` of G, C, R, R_t and U."""
+    def constraints(axis: str) -> list[list[tuple[int, int, float]]]:
+        return [[(*assembly.locate(a, axis), 1.0), (*assembly.locate(b, axis), -1.0)]
+                for a, b in assembly.pairs]
+
+    rows, cols = constraints("output"), constraints("input")
+    out = [assembly.locate(label, "output") for label in outputs]
+    inp = [assembly.locate(label, "input") for label in inputs]
+    inp_as_out = [assembly.locate(label, "output") for label in inputs]
+    g = [[(s, p, q, a * b) for s, p, a in rows[i] for t, q, b in cols[j] if s == t]
+         for i in range(len(rows)) for j in range(len(cols))]
+    c = [[(s, p, q, b) for t, q, b in column if t == s] for s, p in out for column in cols]
+    r = [[(s, p, q, a) for s, p, a in row if s == t] for row in rows for t, q in inp]
+    r_t = [[(t, p, q, b) for u, q, b in column if u == t] for column in cols
+           for t, p in inp_as_out]
+    u = [[(s, p, q, 1.0)] if s == t else [] for s, p in out for t, q in inp]
+    return g + c + r + r_t + u
+
+
+def couple_and_store(plan: KernelPlan, blocks: Sequence[np.ndarray], lines: slice,
+                     exact: np.ndarray, peak: np.ndarray, error: np.ndarray,
+                     magnitude: np.ndarray, first: int) -> np.ndarray:
+    """Couple a batch of trials by every method and write their errors.
+
+    Parameters
+    ----------
+    plan : KernelPlan
+    blocks : sequence of ndarray, each shape (n_batch, n_lines, n_out_s, n_in_s), complex
+        Noisy receptances (m/N) of the substructures on the chunk's lines.
+    lines : slice
+        The chunk's lines on the whole axis (for the bushings).
+    exact : ndarray, shape (n_comp, n_lines), complex
+        ``H_exact`` on the chunk's lines.
+    peak : ndarray, shape (n_comp,)
+        ``max_f |H_exact|`` over the whole axis.
+    error, magnitude : ndarray, shape (n_methods, n_comp, n_trials, n_lines), float32
+        Receive ``|H - H_exact| / |H_exact|`` and ``|H| / |H_exact|`` of the batch at
+        trials ``first:first + n_batch``.
+    first : int
+
+    Returns
+    -------
+    ndarray, shape (n_methods,)
+        Largest ``|H_m - H_first| / max_f |H_exact|`` of the batch per method.
+    """
+    n_batch, bushing = blocks[0].shape[0], plan.bushing[lines]
+    _check_shapes(plan, blocks, bushing, exact, error, magnitude, first)
+    differences = np.zeros((n_batch, plan.methods.size))
+    _kernel(tuple(blocks), plan.methods, plan.offsets, plan.block, plan.row, plan.col,
+            plan.sign, plan.n_interface, plan.n_outputs, plan.n_inputs,
+            _parts(bushing), plan.primal_index, plan.n_primal, plan.primal_rows,
+            plan.primal_cols, plan.flexible, plan.components[0], plan.components[1],
+            _parts(exact), 1.0 / np.abs(exact), peak, error, magnitude, first, differences)
+    return differences.max(axis=0, initial=0.0)
+
+
+def _check_shapes(plan: KernelPlan, blocks: Sequence[np.ndarray], bushing: np.ndarray,
+                  exact: np.ndarray, error: np.ndarray, magnitude: np.ndarray, first: int
+                  ) -> None:
+    """The compiled code does not check its indices: refuse arrays that do not fit."""
+    n_batch, n_lines = blocks[0].shape[:2]
+    store = (plan.methods.size, plan.components[0].size)
+    found = {"blocks": [b.shape for b in blocks], "lines": bushing.shape[0], "exact": exact.shape,
+             "error": error.shape, "magnitude": magnitude.shape, "first": first}
+    fits = (len(blocks) == len(plan.block_shapes)
+            and all(b.ndim == 4 and b.shape == (n_batch, n_lines) + shape
+                    and b.dtype == np.complex128 for b, shape in zip(blocks, plan.block_shapes))
+            and bushing.shape[0] == n_lines
+            and exact.shape == (store[1], n_lines) and magnitude.shape == error.shape
+            and error.shape[:2] == store and error.shape[3] == n_lines
+            and 0 <= first and first + n_batch <= error.shape[2]
+            and error.dtype == magnitude.dtype == np.float32)
+    if not fits:
+        raise DimensionError(
+            f"couple_and_store needs complex128 blocks (n_batch, n_lines) + {plan.block_shapes}, exact "
+            f"({store[1]}, n_lines) and float32 stores {store} + (n_trials, n_lines) with room "
+            f"for trials first..first + n_batch; got {found}")
+
+
+def _parts(values: np.ndarray) -> np.ndarray:
+    """Real and imaginary parts, shape ``(2,) + values.shape``, contiguous."""
+    return np.ascontiguousarray(np.stack([values.real, values.imag]))
+
+
+# ------------------------------------------------------------ compiled part
+# Complex working arrays are held as real arrays of shape (2, ..., TILE): real
+# parts, then imaginary parts, each entry's lanes contiguous, so the loops over
+# the lanes are plain float64 vector code.
+
+@numba.njit(**_JIT)
+def _solve(a, b, n, m, width, select, pivot):  # pragma: no cover (compiled)
+    """``b <- a^-1 b`` for ``width`` systems at once, ``a`` overwritten.
+
+    ``a`` (2, >= n, >= n, TILE) and ``b`` (2, >= n, >= m, TILE) as real and
+    imaginary parts; ``select`` (TILE,) bool and ``pivot`` (2, TILE) are scratch.
+    """
+    for col in range(n):
+        for r in range(col + 1, n):
+            for lane in range(width):
+                select[lane] = (a[0, r, col, lane] ** 2 + a[1, r, col, lane] ** 2
+                                > a[0, col, col, lane] ** 2 + a[1, col, col, lane] ** 2)
+            for part in range(2):
+                for c in range(col, n):
+                    for lane in range(width):
+                        x, y = a[part, col, c, lane], a[part, r, c, lane]
+                        a[part, col, c, lane] = y if select[lane] else x
+                        a[part, r, c, lane] = x if select[lane] else y
+                for c in range(m):
+                    for lane in range(width):
+                        x, y = b[part, col, c, lane], b[part, r, c, lane]
+                        b[part, col, c, lane] = y if select[lane] else x
+                        b[part, r, c, lane] = x if select[lane] else y
+        _reciprocal(a, col, width, pivot)
+        for r in range(col + 1, n):
+            _multiply(a, r, col, pivot, width)
+            for c in range(col + 1, n):
+                _subtract_product(a, r, c, a, r, col, a, col, c, width)
+            for c in range(m):
+                _subtract_product(b, r, c, a, r, col, b, col, c, width)
+    for col in range(n - 1, -1, -1):
+        _reciprocal(a, col, width, pivot)
+        for c in range(m):
+            for r in range(col + 1, n):
+                _subtract_product(b, col, c, a, col, r, b, r, c, width)
+            _multiply(b, col, c, pivot, width)
+
+
+@numba.njit(inline="always", **_JIT)
+def _reciprocal(a, col, width, pivot):  # pragma: no cover (compiled)
+    """``pivot <- 1 / a[col, col]`` per lane."""
+    for lane in range(width):
+        pr, pi = a[0, col, col, lane], a[1, col, col, lane]
+        size = pr * pr + pi * pi
+        pivot[0, lane], pivot[1, lane] = pr / size, -pi / size
+
+
+@numba.njit(inline="always", **_JIT)
+def _multiply(x, i, j, factor, width):  # pragma: no cover (compiled)
+    """``x[i, j] *= factor`` per lane (complex, as parts; ``factor`` shape (2, TILE))."""
+    for lane in range(width):
+        xr, xi = x[0, i, j, lane], x[1, i, j, lane]
+        factor_r, factor_i = factor[0, lane], factor[1, lane]
+        x[0, i, j, lane] = xr * factor_r - xi * factor_i
+        x[1, i, j, lane] = xr * factor_i + xi * factor_r
+
+
+@numba.njit(inline="always", **_JIT)
+def _subtract_product(x, i, j, a, ia, ja, b, ib, jb, width):  # pragma: no cover (compiled)
+    """``x[i, j] -= a[ia, ja] * b[ib, jb]`` per lane (complex, as parts)."""
+    for lane in range(width):  # one store per loop: few enough aliasing checks to vectorise
+        x[0, i, j, lane] -= a[0, ia, ja, lane] * b[0, ib, jb, lane] - a[1, ia, ja, lane] * b[1, ib, jb, lane]
+    for lane in range(width):
+        x[1, i, j, lane] -= a[0, ia, ja, lane] * b[1, ib, jb, lane] + a[1, ia, ja, lane] * b[0, ib, jb, lane]
+
+
+@numba.njit(**_JIT)
+def _kernel(blocks, methods, offsets, block, row, col, sign, k, n_out, n_in, bushing,
+            primal_index, n_primal, primal_rows, primal_cols, flexible, comp_rows, comp_cols,
+            exact, scale, peak, error, magnitude, first, differences
+            ):  # pragma: no cover (compiled)
+    n_batch, n_lines = blocks[0].shape[0], blocks[0].shape[1]
+    n_methods, n_entries = methods.size, offsets.size - 1
+    c0, r0 = k * k, k * k + n_out * k
+    rt0, u0 = r0 + k * n_in, r0 + 2 * k * n_in
+    size, sizes = 1, np.empty(len(blocks), np.intp)
+    for s in range(len(blocks)):
+        size = max(size, blocks[s].shape[2], blocks[s].shape[3])
+        sizes[s] = blocks[s].shape[2]
+    dual, left, primal = False, False, False
+    for m in range(n_methods):
+        dual |= methods[m] <= 1
+        left |= methods[m] == 2
+        primal |= methods[m] == 3
+    y = np.empty((2, len(blocks) * size, size, TILE))
+    entry = np.empty((2, n_entries, 1, TILE))
+    g = np.empty((2, k, k, TILE))
+    solved = np.empty((2, k, 2 * n_in, TILE))
+    solved_left = np.empty((2, k, n_out, TILE))
+    sub = np.empty((2, size, size, TILE))
+    sub_inverse = np.empty((2, size, size, TILE))
+    z = np.empty((2, n_primal, n_primal, TILE))
+    z_solved = np.empty((2, n_primal, n_in, TILE))
+    h = np.empty((2, n_methods, n_out * n_in, TILE))
+    select = np.empty(TILE, np.bool_)
+    pivot = np.empty((2, TILE))
+    for t in range(n_batch):
+        for start in range(0, n_lines, TILE):
+            w = min(TILE, n_lines - start)
+            for s in range(len(blocks)):
+                values = blocks[s]
+                for i in range(values.shape[2]):
+                    for j in range(values.shape[3]):
+                        for lane in range(w):
+                            v = values[t, start + lane, i, j]
+                            y[0, s * size + i, j, lane], y[1, s * size + i, j, lane] = v.real, v.imag
+            for q in range(n_entries):
+                for lane in range(w):
+                    entry[0, q, 0, lane], entry[1, q, 0, lane] = 0.0, 0.0
+                for term in range(offsets[q], offsets[q + 1]):
+                    i, j, sg = block[term] * size + row[term], col[term], sign[term]
+                    for lane in range(w):
+                        entry[0, q, 0, lane] += sg * y[0, i, j, lane]
+                        entry[1, q, 0, lane] += sg * y[1, i, j, lane]
+            if dual:
+                _interface_matrix(entry, bushing, k, start, w, False, g)
+                for i in range(k):
+                    for c in range(n_in):
+                        for part in range(2):
+                            for lane in range(w):
+                                solved[part, i, c, lane] = entry[part, r0 + i * n_in + c, 0, lane]
+                                solved[part, i, n_in + c, lane] = entry[part, rt0 + i * n_in + c,
+                                                                        0, lane]
+                _solve(g, solved, k, 2 * n_in, w, select, pivot)
+            if left:
+                _interface_matrix(entry, bushing, k, start, w, True, g)
+                for i in range(k):
+                    for o in range(n_out):
+                        for part in range(2):
+                            for lane in range(w):
+                                solved_left[part, i, o, lane] = entry[part, c0 + o * k + i, 0, lane]
+                _solve(g, solved_left, k, n_out, w, select, pivot)
+            if primal:
+                _primal_receptance(y, size, sizes, start, w, primal_index, n_primal, primal_cols,
+                                   flexible, bushing, sub, sub_inverse, z, z_solved, select,
+                                   pivot)
+            for m in range(n_methods):
+                for o in range(n_out):
+                    for c in range(n_in):
+                        oc = o * n_in + c
+                        if methods[m] == 3:
+                            for part in range(2):
+                                for lane in range(w):
+                                    h[part, m, oc, lane] = z_solved[part, primal_rows[o], c, lane]
+                            continue
+                        for part in range(2):
+                            for lane in range(w):
+                                h[part, m, oc, lane] = entry[part, u0 + oc, 0, lane]
+                        for j in range(k):
+                            if methods[m] == 2:
+                                _subtract_product(h, m, oc, solved_left, j, o,
+                                                  entry, r0 + j * n_in + c, 0, w)
+                            else:
+                                shift = n_in if methods[m] == 1 else 0
+                                _subtract_product(h, m, oc, entry, c0 + o * k + j, 0,
+                                                  solved, j, shift + c, w)
+            _store(h, methods.size, comp_rows, comp_cols, n_in, exact, scale, peak, start, w,
+                   error, magnitude, first + t, differences[t])
+
+
+@numba.njit(**_JIT)
+def _store(h, n_methods, comp_rows, comp_cols, n_in, exact, scale, peak, start, w, error,
+           magnitude, trial, differences):  # pragma: no cover (compiled)
+    """Errors and magnitude ratios of a tile's components; differences to method 0."""
+    for m in range(n_methods):
+        for q in range(comp_rows.size):
+            oc = comp_rows[q] * n_in + comp_cols[q]
+            for lane in range(w):
+                er = h[0, m, oc, lane] - exact[0, q, start + lane]
+                ei = h[1, m, oc, lane] - exact[1, q, start + lane]
+                error[m, q, trial, start + lane] = np.sqrt(er * er + ei * ei) * scale[q, start + lane]
+            for lane in range(w):
+                hr, hi = h[0, m, oc, lane], h[1, m, oc, lane]
+                magnitude[m, q, trial, start + lane] = np.sqrt(hr * hr + hi * hi) * scale[q, start + lane]
+            if m:
+                largest = 0.0
+                for lane in range(w):
+                    dr, di = h[0, m, oc, lane] - h[0, 0, oc, lane], h[1, m, oc, lane] - h[1, 0, oc, lane]
+                    largest = max(largest, dr * dr + di * di)
+                differences[m] = max(differences[m], np.sqrt(largest) / peak[q])
+
+
+@numba.njit(**_JIT)
+def _interface_matrix(entry, bushing, k, start, w, transposed, g):  # pragma: no cover
+    """``G`` (or ``G^T``) of a tile from its entries plus the bushing receptance."""
+    for part in range(2):
+        for i in range(k):
+            for j in range(k):
+                q = j * k + i if transposed else i * k + j
+                for lane in range(w):
+                    g[part, i, j, lane] = entry[part, q, 0, lane]
+            for lane in range(w):
+                g[part, i, i, lane] += bushing[part, start + lane, i]
+
+
+@numba.njit(**_JIT)
+def _primal_receptance(y, size, sizes, start, w, primal_index, n_primal, primal_cols,
+                       flexible, bushing, sub, sub_inverse, z, z_solved, select, pivot
+                       ):  # pragma: no cover (compiled)
+    """``z_solved <- Z^-1`` at the input columns for a tile: ``y`` holds its blocks."""
+    z[:, :n_primal, :n_primal, :w] = 0.0
+    for s in range(sizes.size):
+        n = sizes[s]
+        sub_inverse[:, :n, :n, :w] = 0.0
+        for i in range(n):
+            sub[:, i, :n, :w] = y[:, s * size + i, :n, :w]
+            sub_inverse[0, i, i, :w] = 1.0
+        _solve(sub, sub_inverse, n, n, w, select, pivot)
+        for i in range(n):
+            for j in range(n):
+                zi, zj = primal_index[s, i], primal_index[s, j]
+                for part in range(2):
+                    for lane in range(w):
+                        z[part, zi, zj, lane] += sub_inverse[part, i, j, lane]
+    for b in range(flexible.shape[0]):
+        pair, i, j = flexible[b, 0], flexible[b, 1], flexible[b, 2]
+        for lane in range(w):
+            br, bi = bushing[0, start + lane, pair], bushing[1, start + lane, pair]
+            size2 = br * br + bi * bi
+            kr, ki = br / size2, -bi / size2
+            for part, value in ((0, kr), (1, ki)):
+                z[part, i, i, lane] += value
+                z[part, j, j, lane] += value
+                z[part, i, j, lane] -= value
+                z[part, j, i, lane] -= value
+    z_solved[:, :n_primal, :primal_cols.size, :w] = 0.0
+    for c in range(primal_cols.size):
+        z_solved[0, primal_cols[c], c, :w] = 1.0
+    _solve(z, z_solved, n_primal, primal_cols.size, w, select, pivot)

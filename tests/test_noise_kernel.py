@@ -1,0 +1,97 @@
+"""The compiled Monte Carlo kernel against the array coupling code on the same draws."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.coupling import couple
+from pipeline.errors import DimensionError
+from pipeline.noise_kernel import MAX_DOFS, KernelPlan, couple_and_store
+from pipeline.noise_study import NOISE_METHODS, NoiseProblem, couple_all, draw_trials, _store_errors
+from tests.noise_helpers import half_car_problem, proportional_everywhere
+from tests.test_kernels import Random
+
+
+def _both_ways(problem: NoiseProblem, blocks: list[np.ndarray], methods: tuple[str, ...]):
+    """Errors, magnitude ratios and differences from the kernel and from couple_all."""
+    exact = problem.exact_components().T
+    peak = np.abs(exact).max(axis=1)
+    n_trials, n_lines = blocks[0].shape[:2]
+    shape = (len(methods), len(problem.components), n_trials, n_lines)
+    found = [np.full(shape, np.nan, np.float32) for _ in range(4)]
+    plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                         problem.component_index(), methods)
+    kernel = couple_and_store(plan, blocks, slice(0, n_lines), exact, peak, found[0],
+                              found[1], 0)
+    arrays = np.zeros(len(methods))
+    _store_errors(couple_all(problem, blocks, methods, 64.0), exact, peak,
+                  (found[2], found[3], arrays), slice(0, n_trials))
+    return found, kernel, arrays
+
+
+def _assert_same(problem, blocks, methods, same_maths):
+    (error, magnitude, error_ref, magnitude_ref), kernel, arrays = _both_ways(problem, blocks,
+                                                                             methods)
+    assert np.isfinite(error).all() and np.isfinite(magnitude).all()
+    assert error_ref.max() > 1e-4                          # the draws are noisy
+    np.testing.assert_allclose(error, error_ref, rtol=2e-6, atol=1e-7 * error_ref.max())
+    np.testing.assert_allclose(magnitude, magnitude_ref, rtol=2e-6)
+    for m, method in enumerate(methods):
+        if method in same_maths:
+            assert kernel[m] < 1e-9 and arrays[m] < 1e-9
+        else:
+            assert kernel[m] == pytest.approx(arrays[m], rel=1e-6)
+
+
+def test_kernel_matches_the_array_code_on_the_noisy_half_car():
+    problem = half_car_problem(np.linspace(0.05, 30.0, 150))
+    blocks = draw_trials(problem, proportional_everywhere(problem, 0.02), 5, (0, 0), range(7))
+    _assert_same(problem, blocks, NOISE_METHODS, ("lm-fbs", "jetmundsen-measured", "primal"))
+
+
+def _random_problem(seed: int, sizes: list[int], pairs: list[int], flexible: int,
+                    outputs: int, inputs: int) -> tuple[NoiseProblem, list[np.ndarray]]:
+    data = Random.draw(np.random.default_rng(seed), sizes, pairs, batch=(6,), n_lines=70,
+                       flexible=flexible)
+    frfs = data.frfs()
+    labels = [label for frf in frfs for label in frf.outputs]
+    chosen = [labels[i] for i in np.random.default_rng(seed).permutation(len(labels))]
+    components = tuple((o, i) for o in chosen[:outputs] for i in chosen[-inputs:])
+    exact = couple(frfs, data.pairs, interface_compliance=data.bushings or None,
+                   outputs=chosen[:outputs], inputs=chosen[-inputs:])
+    return NoiseProblem(data.assembly(), exact, components), data.blocks
+
+
+@pytest.mark.parametrize("seed, sizes, pairs, flexible, outputs, inputs", [
+    (1, [4, 5], [2], 0, 3, 2),
+    (2, [4, 5], [3], 1, 4, 4),
+    (3, [3, 2], [1], 1, 2, 3),
+])
+def test_kernel_matches_on_random_pairs_with_bushings(seed, sizes, pairs, flexible, outputs,
+                                                      inputs):
+    problem, blocks = _random_problem(seed, sizes, pairs, flexible, outputs, inputs)
+    _assert_same(problem, blocks, NOISE_METHODS, ("lm-fbs", "jetmundsen-measured", "primal"))
+
+
+def test_kernel_matches_on_three_substructures():
+    problem, blocks = _random_problem(4, [3, 4, 3], [2, 1], 1, 3, 3)
+    _assert_same(problem, blocks, ("lm-fbs", "primal"), ("primal",))
+
+
+def test_larger_systems_are_left_to_the_array_code():
+    problem, _ = _random_problem(5, [MAX_DOFS + 1, 3], [1], 0, 2, 2)
+    assert KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                         problem.component_index(), ("lm-fbs",)) is None
+
+
+def test_arrays_that_do_not_fit_are_refused():
+    problem = half_car_problem(np.linspace(0.05, 30.0, 20))
+    blocks = draw_trials(problem, proportional_everywhere(problem), 5, (0, 0), range(3))
+    plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                         problem.component_index(), ("lm-fbs",))
+    exact = problem.exact_components().T
+    store = np.empty((1, 16, 2, 20), np.float32)           # room for 2 trials, not 3
+    with pytest.raises(DimensionError, match="room for trials"):
+        couple_and_store(plan, blocks, slice(0, 20), exact, np.ones(16), store,
+                         store.copy(), 0)
