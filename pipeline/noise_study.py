@@ -77,7 +77,7 @@ from pipeline.errors import ConfigError, DimensionError, FilterError
 from pipeline.frf import FRF
 from pipeline.noise import (MODEL_CLASSES, STREAM_LINES, Perturbation, TestRig, TrialRandom,
                             placement_masks)
-from pipeline.noise_kernel import KernelPlan, couple_and_store
+from pipeline.noise_kernel import KernelPlan, couple_and_store, transpose
 from pipeline.noise_variants import NONE, Variant, check_variants, variants_of
 
 logger = logging.getLogger(__name__)
@@ -475,9 +475,9 @@ def _split(trials: range, parts: int) -> list[range]:
 def _row_statistics(error: np.ndarray, magnitude: np.ndarray) -> tuple[np.ndarray, ...]:
     """Median, p95, RMS of one component's errors and the band quantiles of its ratios.
 
-    Each line's trials are copied into one contiguous row and sorted there (numpy
-    sorts a strided axis through a buffer, about 1.5x slower).  The RMS is summed
-    over the sorted row: a fixed order for every line, whatever the chunk.
+    Each line's trials are copied into one contiguous row (:func:`transpose`) and
+    sorted there; each line is reduced on its own (its RMS summed over its sorted
+    trials): a fixed order for every line, whatever the chunk.
 
     Parameters
     ----------
@@ -488,10 +488,12 @@ def _row_statistics(error: np.ndarray, magnitude: np.ndarray) -> tuple[np.ndarra
     median, p95, rms : ndarray, shape (n_lines,)
     ratio : ndarray, shape (len(BAND_QUANTILES), n_lines)
     """
-    by_line = np.ascontiguousarray(error.T)
+    by_line = np.empty(error.shape[::-1], error.dtype)
+    transpose(error, by_line)
     median, p95 = sorted_quantiles(by_line, (0.5, 0.95))
     rms = np.sqrt(np.mean(np.square(by_line, dtype=np.float64), axis=-1))
-    return median, p95, rms, sorted_quantiles(np.ascontiguousarray(magnitude.T), BAND_QUANTILES)
+    transpose(magnitude, by_line)
+    return median, p95, rms, sorted_quantiles(by_line, BAND_QUANTILES)
 
 
 def _store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,

@@ -7,7 +7,7 @@ import pytest
 
 from pipeline.coupling import couple
 from pipeline.errors import DimensionError
-from pipeline.noise_kernel import MAX_DOFS, KernelPlan, couple_and_store
+from pipeline.noise_kernel import MAX_DOFS, KernelPlan, couple_and_store, transpose
 from pipeline.noise_study import NOISE_METHODS, NoiseProblem, couple_all, draw_trials, _store_errors
 from tests.noise_helpers import half_car_problem, proportional_everywhere
 from tests.test_kernels import Random
@@ -95,3 +95,11 @@ def test_arrays_that_do_not_fit_are_refused():
     with pytest.raises(DimensionError, match="room for trials"):
         couple_and_store(plan, blocks, slice(0, 20), exact, np.ones(16), store,
                          store.copy(), 0)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (37, 70), (64, 32), (1000, 3)])
+def test_transpose_is_numpys(shape):
+    values = np.random.default_rng(0).random(shape, dtype=np.float32)
+    out = np.empty(shape[::-1], np.float32)
+    transpose(values, out)
+    np.testing.assert_array_equal(out, values.T)
