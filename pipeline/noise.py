@@ -98,35 +98,38 @@ def complex_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarr
     return values
 
 
-def line_normals(trials: Sequence[TrialRandom], lines: slice, shape: tuple[int, ...]
-                 ) -> np.ndarray:
+def line_normals(trials: Sequence[TrialRandom], lines: slice, shape: tuple[int, ...],
+                 n_lines: int) -> np.ndarray:
     """Circular complex standard normal numbers per trial and line, ``E|z|^2 = 1``.
 
     Each block of :data:`STREAM_LINES` lines that ``lines`` touches draws all its
-    lines from its own generator (``shape`` per line), and the touched lines are
-    kept: a line's numbers do not depend on ``lines``.
+    lines (up to the end of the axis) from its own generator, ``shape`` numbers
+    per line, and the touched lines are kept: a line's numbers do not depend on
+    ``lines``.
 
     Parameters
     ----------
     trials : sequence of TrialRandom
     lines : slice
-        Consecutive lines of the whole axis, ``start`` and ``stop`` given.
+        Consecutive lines of the axis, ``start`` and ``stop`` given.
     shape : tuple of int
         Numbers per line.
+    n_lines : int
+        Lines of the whole axis.
 
     Returns
     -------
-    ndarray, shape (len(trials), n_lines) + shape, complex
+    ndarray, shape (len(trials), lines.stop - lines.start) + shape, complex
     """
     pairs = np.empty((len(trials), lines.stop - lines.start) + tuple(shape) + (2,))
     for j in range(lines.start // STREAM_LINES, (lines.stop - 1) // STREAM_LINES + 1):
-        start, stop = j * STREAM_LINES, (j + 1) * STREAM_LINES
+        start, stop = j * STREAM_LINES, min((j + 1) * STREAM_LINES, n_lines)
         low, high = max(start, lines.start), min(stop, lines.stop)
         for trial, out in zip(trials, pairs):
             if (low, high) == (start, stop):   # a whole block: straight into place
                 trial.block(j).standard_normal(out=out[low - lines.start:high - lines.start])
             else:
-                block = trial.block(j).standard_normal((STREAM_LINES,) + tuple(shape) + (2,))
+                block = trial.block(j).standard_normal((stop - start,) + tuple(shape) + (2,))
                 out[low - lines.start:high - lines.start] = block[low - start:high - start]
     values = pairs.view(np.complex128)[..., 0]
     values *= np.sqrt(0.5)
@@ -161,7 +164,8 @@ class NoiseModel(ABC):
         """
 
     def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       trials: Sequence[TrialRandom], lines: slice) -> np.ndarray:
+                       trials: Sequence[TrialRandom], lines: slice, n_lines: int
+                       ) -> np.ndarray:
         """Noisy copies for a batch of trials on a run of lines (the study's draws).
 
         Parameters
@@ -175,6 +179,8 @@ class NoiseModel(ABC):
         lines : slice
             Where ``values`` lie on the whole axis; the whole axis unless
             :attr:`line_local`.
+        n_lines : int
+            Lines of the whole axis.
 
         Returns
         -------
@@ -210,8 +216,9 @@ class AdditiveGaussian(NoiseModel):
         return values + self.std(values) * complex_normal(rng, values.shape)
 
     def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       trials: Sequence[TrialRandom], lines: slice) -> np.ndarray:
-        noise = line_normals(trials, lines, values.shape[-2:])
+                       trials: Sequence[TrialRandom], lines: slice, n_lines: int
+                       ) -> np.ndarray:
+        noise = line_normals(trials, lines, values.shape[-2:], n_lines)
         noise *= self.std(values)
         noise += values
         return noise
@@ -576,7 +583,8 @@ class Perturbation:
         for block, mask in zip(blocks, self.masks):
             values = clean = block[span]
             for model in self.models:
-                values = model.perturb_trials(values, frequency[span], trials, span)
+                values = model.perturb_trials(values, frequency[span], trials, span,
+                                              frequency.size)
             if not mask.all():
                 values = np.where(mask, values, clean)
             if self.reciprocal:
