@@ -22,6 +22,8 @@ floor
     of the output (zeros): the memory-bandwidth floor of any coupling.
 loop (MC, MC-kernel)
     The same maths in plain numpy, one Python iteration per trial.
+pipeline-1-thread (MC)
+    The study on one thread (``LocalBackend(threads=1)``).
 one-trial-batches (MC)
     The study's own code with one trial per batch (``batch_trials=1``).
 loop-couple (MC)
@@ -281,10 +283,11 @@ class NoiseStudy:
     ``n_trials`` draws of 1 % proportional noise on every entry of the body and
     suspension, coupled by the four study methods on the same draws and reduced
     to the study's statistics of all 16 components, with the study's default
-    memory budget, on the in-process backend.  ``pipeline`` lets the study batch the
-    trials (its default, ``batch_trials=0``), ``one-trial-batches`` runs the same
-    code one trial per batch, and ``loop`` is the same maths written plainly with
-    one Python iteration per trial (:meth:`loop`).
+    memory budget, on the in-process backend.  ``pipeline`` is the study as it runs
+    by default (trials batched, ``batch_trials=0``, on every core of the machine),
+    ``pipeline-1-thread`` the same on one thread, ``one-trial-batches`` the same
+    code one trial per batch, and ``loop`` the same maths written plainly with one
+    Python iteration per trial (:meth:`loop`), on one thread.
     """
 
     MEMORY_BUDGET_MB = NoiseSection.memory_budget_mb
@@ -301,14 +304,14 @@ class NoiseStudy:
         self._reference: tuple[np.ndarray, ...] | None = None
 
     def variants(self) -> dict[str, Callable[[], Any]]:
-        """pipeline (batched trials), one-trial-batches and the plain per-trial loop."""
-        return {"pipeline": lambda: self._run(0), "one-trial-batches": lambda: self._run(1),
-                "loop": self.loop}
+        """The study on every core and on one, one-trial-batches and the plain loop."""
+        return {"pipeline": lambda: self._run(0), "pipeline-1-thread": lambda: self._run(0, 1),
+                "one-trial-batches": lambda: self._run(1), "loop": self.loop}
 
-    def _run(self, batch_trials: int) -> tuple[np.ndarray, ...]:
+    def _run(self, batch_trials: int, threads: int = 0) -> tuple[np.ndarray, ...]:
         trials = TrialSet(self.noise, self.SEED, self.KEY, self.n_trials, NOISE_METHODS,
                           self.MEMORY_BUDGET_MB, batch_trials)
-        return run_trial_sets(self.problem, [trials], LocalBackend())[0]
+        return run_trial_sets(self.problem, [trials], LocalBackend(threads=threads))[0]
 
     def loop(self, lines: slice | np.ndarray = slice(None)) -> tuple[np.ndarray, ...]:
         """The study's maths in plain numpy, one Python iteration per trial.

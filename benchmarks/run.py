@@ -65,7 +65,7 @@ VARIANTS = {
     "M20": ("pipeline", "pipeline-frf", "dense", "floor"),
     "L": ("pipeline", "dense", "floor"),
     "L-reduced": ("pipeline", "dense", "floor"),
-    "MC": ("pipeline", "one-trial-batches", "loop"),
+    "MC": ("pipeline", "pipeline-1-thread", "one-trial-batches", "loop"),
     "MC-kernel": ("pipeline", "loop", "loop-couple", "floor"),
 }
 BASELINE = {"MC": "loop", "MC-kernel": "loop"}
@@ -265,6 +265,8 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         ("L full / L-reduced >= 50", speedup("L", "pipeline", ("L-reduced", "pipeline")),
          lambda v: v >= 50),
         ("MC loop / pipeline >= 10", speedup("MC", "loop"), lambda v: v >= 10),
+        ("(info) MC loop / pipeline-1-thread", speedup("MC", "loop", ("MC", "pipeline-1-thread")),
+         lambda v: True),
         ("(info) MC one-trial-batches / pipeline", speedup("MC", "one-trial-batches"),
          lambda v: True),
         ("(info) MC-kernel loop / pipeline", speedup("MC-kernel", "loop"), lambda v: True),
