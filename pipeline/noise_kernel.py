@@ -29,8 +29,8 @@ Solves are Gaussian elimination with partial pivoting done per line by
 compare-and-select (the row with the largest pivot magnitude is selected
 without a branch), then back substitution.
 
-The kernel is compiled on first use and cached on disk by numba (a few seconds,
-once per Python environment).
+The kernel is compiled on first use and cached on disk by numba (about 20 s,
+once per Python environment and number of substructures).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.jetmundsen import interface_sides
 from pipeline.coupling.primal import assembled_dofs
 from pipeline.errors import DimensionError
@@ -48,8 +49,10 @@ from pipeline.errors import DimensionError
 #: Method codes of the kernel, in :data:`pipeline.noise_study.NOISE_METHODS` order.
 METHOD_CODES = {"lm-fbs": 0, "jetmundsen": 1, "jetmundsen-measured": 2, "primal": 3}
 #: Largest system the kernel takes: DoFs of every substructure, of the assembly,
-#: interface pairs and requested outputs and inputs.  Beyond it the per-line
-#: arithmetic (``n^3``) outweighs the passes over memory that the kernel saves.
+#: interface pairs and requested outputs and inputs (the half-car has 6).  Larger
+#: systems use the array code of :mod:`pipeline.coupling` (LAPACK per line): the
+#: kernel's working arrays (``n^2 x TILE`` numbers per matrix) would outgrow the
+#: core's cache.
 MAX_DOFS = 12
 #: Lines per tile: every working vector of a tile stays in the core's cache.
 TILE = 64
@@ -107,7 +110,7 @@ class KernelPlan:
     block_shapes: tuple[tuple[int, int], ...]
 
     @classmethod
-    def of(cls, assembly, outputs: Sequence[str], inputs: Sequence[str],
+    def of(cls, assembly: Assembly, outputs: Sequence[str], inputs: Sequence[str],
            components: tuple[np.ndarray, np.ndarray], methods: Sequence[str]
            ) -> KernelPlan | None:
         """The plan for ``methods`` on ``assembly``, or None when the system is too large.
@@ -123,7 +126,7 @@ class KernelPlan:
         if any(m.startswith("jetmundsen") for m in methods):
             interface_sides(assembly)
         index = assembled_dofs(assembly) if "primal" in methods else {}
-        terms = _entry_terms(assembly, outputs, inputs)
+        terms = _entry_terms(assembly, outputs, inputs, "jetmundsen" in methods)
         offsets = np.cumsum([0] + [len(t) for t in terms])
         flat = [term for entry in terms for term in entry]
         block, row, col = (np.array([t[i] for t in flat], dtype=np.intp).reshape(-1)
@@ -151,9 +154,13 @@ class KernelPlan:
 Term = tuple[int, int, int, float]
 
 
-def _entry_terms(assembly, outputs: Sequence[str], inputs: Sequence[str]
-                 ) -> list[list[Term]]:
-    """Signed block entries ``(substructure, row, col, sign)`` of G, C, R, R_t and U."""
+def _entry_terms(assembly: Assembly, outputs: Sequence[str], inputs: Sequence[str],
+                 transposed: bool) -> list[list[Term]]:
+    """Signed block entries ``(substructure, row, col, sign)`` of G, C, R, R_t and U.
+
+    ``R_t`` (the inputs as outputs) only when ``transposed``, else zero: a
+    non-square block need not measure its inputs as outputs.
+    """
     def constraints(axis: str) -> list[list[tuple[int, int, float]]]:
         return [[(*assembly.locate(a, axis), 1.0), (*assembly.locate(b, axis), -1.0)]
                 for a, b in assembly.pairs]
@@ -161,13 +168,13 @@ def _entry_terms(assembly, outputs: Sequence[str], inputs: Sequence[str]
     rows, cols = constraints("output"), constraints("input")
     out = [assembly.locate(label, "output") for label in outputs]
     inp = [assembly.locate(label, "input") for label in inputs]
-    inp_as_out = [assembly.locate(label, "output") for label in inputs]
+    inp_as_out = [assembly.locate(label, "output") for label in inputs] if transposed else []
     g = [[(s, p, q, a * b) for s, p, a in rows[i] for t, q, b in cols[j] if s == t]
          for i in range(len(rows)) for j in range(len(cols))]
     c = [[(s, p, q, b) for t, q, b in column if t == s] for s, p in out for column in cols]
     r = [[(s, p, q, a) for s, p, a in row if s == t] for row in rows for t, q in inp]
-    r_t = [[(t, p, q, b) for u, q, b in column if u == t] for column in cols
-           for t, p in inp_as_out]
+    r_t = ([[(t, p, q, b) for u, q, b in column if u == t] for column in cols
+            for t, p in inp_as_out] if transposed else [[] for _ in range(len(cols) * len(inp))])
     u = [[(s, p, q, 1.0)] if s == t else [] for s, p in out for t, q in inp]
     return g + c + r + r_t + u
 
@@ -491,6 +498,6 @@ def transpose(values, out):  # pragma: no cover (compiled)
     rows, cols = values.shape
     for i0 in range(0, rows, 32):
         for j0 in range(0, cols, 32):
-            for j in range(j0, min(j0 + 32, cols)):
-                for i in range(i0, min(i0 + 32, rows)):
+            for i in range(i0, min(i0 + 32, rows)):
+                for j in range(j0, min(j0 + 32, cols)):
                     out[j, i] = values[i, j]

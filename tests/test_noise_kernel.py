@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from pipeline.coupling import couple
+from pipeline.coupling.assembly import Assembly
 from pipeline.errors import DimensionError
+from pipeline.noise import Perturbation, Proportional, placement_masks
 from pipeline.noise_kernel import MAX_DOFS, KernelPlan, couple_and_store, transpose
 from pipeline.noise_study import NOISE_METHODS, NoiseProblem, couple_all, draw_trials, _store_errors
-from tests.noise_helpers import half_car_problem, proportional_everywhere
+from tests.noise_helpers import INTERFACES, half_car_problem, proportional_everywhere
 from tests.test_kernels import Random
 
 
@@ -103,3 +105,18 @@ def test_transpose_is_numpys(shape):
     out = np.empty(shape[::-1], np.float32)
     transpose(values, out)
     np.testing.assert_array_equal(out, values.T)
+
+
+def test_kernel_matches_on_a_non_square_block():
+    """The suspension measured at u1b, u2b, u4 and excited at u1b, u2b, u3: an input
+    that is not an output, which LM-FBS and eq. 10 with measured rows accept."""
+    frequency = np.linspace(0.05, 30.0, 90)
+    car = half_car_problem(frequency)
+    body, suspension = car.assembly.frfs
+    suspension = suspension.select(["u1b", "u2b", "u4"], ["u1b", "u2b", "u3"])
+    assembly = Assembly.of([body, suspension], INTERFACES)
+    components = tuple((o, i) for o in ("u1", "u2", "u4") for i in ("u1", "u2", "u3"))
+    problem = NoiseProblem(assembly, car.exact, components)
+    noise = Perturbation((Proportional(0.02),), placement_masks(assembly.frfs, INTERFACES, "all"))
+    blocks = draw_trials(problem, noise, 9, (0, 0), range(5))
+    _assert_same(problem, blocks, ("lm-fbs", "jetmundsen-measured"), ("jetmundsen-measured",))

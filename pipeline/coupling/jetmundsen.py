@@ -95,8 +95,11 @@ def jetmundsen_values(
     if unknown:
         raise DimensionError(f"row_blocks must be among {ROW_BLOCKS}, got {unknown}")
     sides = interface_sides(assembly)
+    # the inputs as outputs only for the transposed row block: measured rows need
+    # no input to be measured as an output (a non-square block)
+    axes = [(outputs, "output"), (inputs, "input")]
     places = [_places(assembly, sides, labels, axis)
-              for labels, axis in ((outputs, "output"), (inputs, "input"), (inputs, "output"))]
+              for labels, axis in axes + [(inputs, "output")] * ("transposed" in row_blocks)]
     bushing = assembly.bushing_receptance()
     batch = blocks[0].shape[:-2]
     n_lines, k = batch[-1], len(sides[0])
@@ -141,8 +144,9 @@ def _entrywise(blocks: Sequence[np.ndarray], sides: Sides, entries: list[list[tu
     ----------
     blocks : sequence of two ndarray, each shape (..., n_freq, n_out_s, n_in_s)
     sides : Sides
-    entries : list of three lists of (substructure, position)
-        The requested outputs, the inputs, and the inputs as output DoFs.
+    entries : list of two or three lists of (substructure, position)
+        The requested outputs, the inputs, and (for the transposed row block) the
+        inputs as output DoFs.
     row_blocks : sequence of str
     bushing : ndarray, shape (n_freq, k), or None
 
@@ -152,7 +156,8 @@ def _entrywise(blocks: Sequence[np.ndarray], sides: Sides, entries: list[list[tu
     """
     batch = blocks[0].shape[:-2]
     flat = [np.moveaxis(np.reshape(b, (-1, *b.shape[-2:])), 0, -1) for b in blocks]
-    outputs, inputs, inputs_as_outputs = entries
+    outputs, inputs, *transposed = entries
+    inputs_as_outputs = transposed[0] if transposed else []
     k, size, n_in = len(sides[0]), flat[0].shape[-1], len(inputs)
     results = [np.empty((len(outputs), n_in, size), dtype=np.complex128) for _ in row_blocks]
     for start in range(0, size, ENTRYWISE_PIECE):
