@@ -115,8 +115,6 @@ COUPLERS: dict[str, Callable[..., np.ndarray]] = {"lm-fbs": _lm_fbs, "primal": _
 JETMUNDSEN_ROWS = {"jetmundsen": "transposed", "jetmundsen-measured": "measured"}
 
 
-
-
 # ----------------------------------------------------------------- setup
 @dataclass(frozen=True, eq=False)
 class NoiseProblem:
