@@ -99,6 +99,8 @@ def check_compute(section: ComputeSection) -> list[str]:
     if section.chunk_lines < 0:
         problems.append(f"compute.chunk_lines: must be >= 0 (0 = from noise.memory_budget_mb), "
                         f"got {section.chunk_lines}")
+    if section.threads < 0:
+        problems.append(f"compute.threads: must be >= 0 (0 = every core), got {section.threads}")
     if section.retries < 0:
         problems.append(f"compute.retries: must be >= 0, got {section.retries}")
     for name in ("connect_timeout_s", "worker_wait_s"):
@@ -337,5 +339,5 @@ def open_backend(section: ComputeSection, *, progress: bool = False) -> Backend:
     """The backend ``section.scheduler`` names (validated by :func:`check_compute`)."""
     spec = SchedulerSpec.parse(section.scheduler)
     if spec.kind == "local":
-        return LocalBackend(progress=progress)
+        return LocalBackend(progress=progress, threads=section.threads)
     return DaskBackend(spec, section, progress=progress)

@@ -231,7 +231,11 @@ class ComputeSection:
         "option of grcfbs run overrides it", "local")
     chunk_lines: int = _doc(
         "frequency lines per task (0 = from noise.memory_budget_mb); results do not depend "
-        "on it, but every line chunk draws its trials' noise again", 0)
+        "on it, but each chunk draws the 512-line noise streams its lines touch (noise that "
+        "spans the axis, floor and test-rig, whole)", 0)
+    threads: int = _doc(
+        "threads per task on the 'local' scheduler (0 = every core this process may use); "
+        "Dask workers run their tasks on one thread each; results do not depend on it", 0)
     retries: int = _doc("times Dask reruns a task that raised (a task on a worker that died "
                         "is rescheduled without counting)", 2)
     connect_timeout_s: float = _doc("seconds to wait for the scheduler to answer", 10.0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -39,7 +40,8 @@ def test_bad_scheduler_names_the_accepted_forms(text):
 
 @pytest.mark.parametrize("compute, expected", [
     ("schedular = 'local'", r"compute\.schedular: unknown key; allowed keys here: "
-     r"\['chunk_lines', 'connect_timeout_s', 'retries', 'scheduler', 'worker_wait_s'\]"),
+     r"\['chunk_lines', 'connect_timeout_s', 'retries', 'scheduler', 'threads', "
+     r"'worker_wait_s'\]"),
     ("retries = 'many'", r"compute\.retries: expected int, got str 'many'"),
 ])
 def test_bad_compute_keys_are_config_errors_with_the_key_path(tmp_path, compute, expected):
@@ -52,6 +54,7 @@ def test_bad_compute_keys_are_config_errors_with_the_key_path(tmp_path, compute,
     ("scheduler = 'tcp:/host:1'", r"compute\.scheduler: 'tcp:/host:1' is not a scheduler; use"),
     ("chunk_lines = -1", r"compute\.chunk_lines: must be >= 0"),
     ("retries = -2", r"compute\.retries: must be >= 0, got -2"),
+    ("threads = -1", r"compute\.threads: must be >= 0 \(0 = every core\), got -1"),
     ("connect_timeout_s = 0", r"compute\.connect_timeout_s: must be a positive number"),
     ("worker_wait_s = -1.0", r"compute\.worker_wait_s: must be a positive number"),
 ])
@@ -99,6 +102,11 @@ def test_default_run_does_not_import_dask(tmp_path):
                           text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "out" / "noise.parquet").is_file()
+
+
+def test_compute_threads_sets_the_local_backends_threads_per_task():
+    assert open_backend(ComputeSection(threads=1)).task_threads == 1
+    assert open_backend(ComputeSection()).task_threads == len(os.sched_getaffinity(0))
 
 
 def test_local_backend_returns_results_in_task_order_and_no_bar_off_a_terminal(capsys):
