@@ -153,6 +153,13 @@ class Backend(ABC):
         self.close()
 
 
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS reports one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 class LocalBackend(Backend):
     """The tasks one after the other, in this process.
 
@@ -166,7 +173,7 @@ class LocalBackend(Backend):
 
     def __init__(self, *, progress: bool = False, threads: int = 0) -> None:
         self.progress = progress
-        self.task_threads = threads or len(os.sched_getaffinity(0))
+        self.task_threads = threads or available_cores()
 
     def map(self, function: Callable[[Any, Any], Any], shared: Any,
             tasks: Mapping[tuple[Hashable, ...], Any], *, description: str = ""

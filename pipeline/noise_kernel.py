@@ -320,6 +320,15 @@ def _kernel(blocks, methods, offsets, block, row, col, sign, k, n_out, n_in, bus
             primal_index, n_primal, primal_rows, primal_cols, flexible, comp_rows, comp_cols,
             exact, scale, peak, error, magnitude, first, differences
             ):  # pragma: no cover (compiled)
+    """Every method on every tile of every trial of a batch; see :func:`couple_and_store`.
+
+    The arguments are the fields of :class:`KernelPlan` (the bushing on the batch's
+    lines, as parts), ``exact`` as parts with ``scale = 1 / |exact|``, the stores,
+    the batch's first trial and ``differences`` (n_batch, n_methods), per trial.
+    Entries ``q`` of the tile are laid out as in :attr:`KernelPlan.offsets`:
+    ``G`` from 0, ``C`` from ``c0``, ``R`` from ``r0``, ``R_t`` from ``rt0`` and
+    ``U`` from ``u0``.
+    """
     n_batch, n_lines = blocks[0].shape[0], blocks[0].shape[1]
     n_methods, n_entries = methods.size, offsets.size - 1
     c0, r0 = k * k, k * k + n_out * k
@@ -489,7 +498,7 @@ def _primal_receptance(y, size, sizes, w, primal_index, n_primal, primal_cols,
 
 
 @numba.njit(**_JIT)
-def transpose(values, out):  # pragma: no cover (compiled)
+def transpose(values: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover (compiled)
     """``out[j, i] = values[i, j]`` for 2-D arrays, in cache-sized 32 x 32 blocks.
 
     About 3x faster than numpy's copy of a transposed view for the (n_trials,

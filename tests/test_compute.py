@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
@@ -10,7 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.cli import main
-from pipeline.compute import LocalBackend, SchedulerSpec, open_backend
+from pipeline.compute import LocalBackend, SchedulerSpec, available_cores, open_backend
 from pipeline.config import ComputeSection, NoiseCase, NoiseSection, load_config
 from pipeline.errors import ComputeError, ConfigError
 from pipeline.noise_study import noise_table, run_noise_study
@@ -106,7 +105,7 @@ def test_default_run_does_not_import_dask(tmp_path):
 
 def test_compute_threads_sets_the_local_backends_threads_per_task():
     assert open_backend(ComputeSection(threads=1)).task_threads == 1
-    assert open_backend(ComputeSection()).task_threads == len(os.sched_getaffinity(0))
+    assert open_backend(ComputeSection()).task_threads == available_cores() >= 1
 
 
 def test_local_backend_returns_results_in_task_order_and_no_bar_off_a_terminal(capsys):
