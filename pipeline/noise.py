@@ -92,7 +92,11 @@ class TrialRandom:
 
 def complex_normal(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     """Circular complex standard normal numbers, ``E|z|^2 = 1``, of the given shape."""
-    pairs = rng.standard_normal(tuple(shape) + (2,))  # (real, imaginary) adjacent
+    return _unit_complex(rng.standard_normal(tuple(shape) + (2,)))
+
+
+def _unit_complex(pairs: np.ndarray) -> np.ndarray:
+    """Standard normal (real, imaginary) pairs on the last axis as ``E|z|^2 = 1`` complex."""
     values = pairs.view(np.complex128)[..., 0]
     values *= np.sqrt(0.5)
     return values
@@ -131,9 +135,7 @@ def line_normals(trials: Sequence[TrialRandom], lines: slice, shape: tuple[int, 
             else:
                 block = trial.block(j).standard_normal((stop - start,) + tuple(shape) + (2,))
                 out[low - lines.start:high - lines.start] = block[low - start:high - start]
-    values = pairs.view(np.complex128)[..., 0]
-    values *= np.sqrt(0.5)
-    return values
+    return _unit_complex(pairs)
 
 
 class NoiseModel(ABC):

@@ -375,23 +375,14 @@ def _kernel(blocks, methods, offsets, block, row, col, sign, k, n_out, n_in, bus
                     for lane in range(w):
                         entry[0, q, 0, lane] += sg * y[0, i, j, lane]
                         entry[1, q, 0, lane] += sg * y[1, i, j, lane]
-            if dual:
+            if dual:  # G^-1 [R, R_t]
                 _interface_matrix(entry, tile, k, w, False, g)
-                for i in range(k):
-                    for c in range(n_in):
-                        for part in range(2):
-                            for lane in range(w):
-                                solved[part, i, c, lane] = entry[part, r0 + i * n_in + c, 0, lane]
-                                solved[part, i, n_in + c, lane] = entry[part, rt0 + i * n_in + c,
-                                                                        0, lane]
+                _gather(entry, r0, n_in, 1, k, n_in, solved, 0, w)
+                _gather(entry, rt0, n_in, 1, k, n_in, solved, n_in, w)
                 _solve(g, solved, k, 2 * n_in, w, select, pivot)
-            if left:
+            if left:  # G^-T C^T
                 _interface_matrix(entry, tile, k, w, True, g)
-                for i in range(k):
-                    for o in range(n_out):
-                        for part in range(2):
-                            for lane in range(w):
-                                solved_left[part, i, o, lane] = entry[part, c0 + o * k + i, 0, lane]
+                _gather(entry, c0, 1, k, k, n_out, solved_left, 0, w)
                 _solve(g, solved_left, k, n_out, w, select, pivot)
             if primal:
                 _primal_receptance(y, size, sizes, w, primal_index, n_primal, primal_cols,
@@ -446,6 +437,18 @@ def _store(h, n_methods, comp_rows, comp_cols, n_in, exact, scale, peak, w, erro
                     dr, di = h[0, m, oc, lane] - h[0, 0, oc, lane], h[1, m, oc, lane] - h[1, 0, oc, lane]
                     largest = max(largest, dr * dr + di * di)
                 differences[m] = max(differences[m], np.sqrt(largest) / peak[q])
+
+
+@numba.njit(**_JIT)
+def _gather(entry, start, row_stride, col_stride, rows, cols, out, shift, w
+            ):  # pragma: no cover (compiled)
+    """``out[:, i, shift + c] = entry[:, start + i * row_stride + c * col_stride]`` per lane."""
+    for i in range(rows):
+        for c in range(cols):
+            q = start + i * row_stride + c * col_stride
+            for part in range(2):
+                for lane in range(w):
+                    out[part, i, shift + c, lane] = entry[part, q, 0, lane]
 
 
 @numba.njit(**_JIT)
