@@ -34,16 +34,26 @@ one-trial-batches (MC)
     The study's own code with one trial per batch (``batch_trials=1``).
 loop-couple (MC)
     :func:`pipeline.couple` on labelled FRFs, one Python iteration per trial.
+cold, warm (cold-start)
+    ``grcfbs run`` of the noise example in a new process, with numba's cache
+    directory (``NUMBA_CACHE_DIR``) new and empty (``cold``: the noise kernel is
+    compiled) or filled by an earlier run (``warm``).
 """
 
 from __future__ import annotations
 
+import os
+import re
+import subprocess
+import sys
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from pipeline import reference
@@ -519,3 +529,50 @@ class HalfCarNoise:
                 found = result[m, :, trial].T.reshape(-1, 4, 4)
                 errors.append(relative_error(found, plain))
         return max(errors)
+
+
+class ColdStart:
+    """``grcfbs -q run`` of the half-car noise example in a new process, cold and warm.
+
+    ``cold`` runs with a new, empty ``NUMBA_CACHE_DIR`` (what the first run in a
+    new environment, or after an upgrade, pays: numba compiles the noise kernel),
+    ``warm`` with the cache an earlier run filled.  ``scale`` < 1 shrinks the
+    study's trials and lines (``--quick``) in a copy of the config.  Every run
+    writes its own output folder; :meth:`check` compares its ``noise.parquet``
+    with the first run's.
+    """
+
+    CONFIG = Path(__file__).resolve().parents[1] / "data" / "half_car_noise.toml"
+
+    def __init__(self, scale: float = 1.0) -> None:
+        self.folder = Path(tempfile.mkdtemp(prefix="grcfbs-cold-start-"))
+        text = self.CONFIG.read_text()
+        if scale < 1.0:
+            text = re.sub(r"^(trials|lines) = (\d+)",
+                          lambda m: f"{m[1]} = {max(4, int(int(m[2]) * scale))}", text,
+                          flags=re.MULTILINE)
+        self.config = self.folder / self.CONFIG.name       # names no file of data/
+        self.config.write_text(text)
+        self.cache, self.runs = self.folder / "numba-cache", 0
+        self.first = pd.read_parquet(self._run(self.cache) / "noise.parquet")
+
+    def variants(self) -> dict[str, Callable[[], Any]]:
+        """cold (a new cache directory per run) and warm (the filled one)."""
+        return {"cold": lambda: self._run(self.folder / f"cache-{self.runs}"),
+                "warm": lambda: self._run(self.cache)}
+
+    def _run(self, cache: Path) -> Path:
+        """One run in a new process; its output folder."""
+        self.runs += 1
+        out = self.folder / f"run-{self.runs}"
+        subprocess.run([sys.executable, "-m", "pipeline.cli", "-q", "run", str(self.config),
+                        "--out", str(out)], check=True, capture_output=True,
+                       env=dict(os.environ, NUMBA_CACHE_DIR=str(cache)))
+        return out
+
+    def check(self, result: Path) -> float:
+        """Largest difference of the run's ``noise.parquet`` numbers to the first run's."""
+        found = pd.read_parquet(result / "noise.parquet")
+        numbers = self.first.select_dtypes("number").columns
+        return float(np.nanmax(np.abs(found[numbers].to_numpy(float)
+                                      - self.first[numbers].to_numpy(float)), initial=0.0))

@@ -46,7 +46,8 @@ sys.path[:0] = [str(ROOT), str(ROOT / "benchmarks")]  # benchmark this checkout
 
 import numpy as np  # noqa: E402
 
-from cases import TOLERANCE, HalfCarNoise, NoiseStudy, Size, TwoSubsystems  # noqa: E402
+from cases import (TOLERANCE, ColdStart, HalfCarNoise, NoiseStudy, Size,  # noqa: E402
+                   TwoSubsystems)
 
 #: Case -> (full size, quick size, default repeats, description).
 CASES: dict[str, tuple[Any, Any, int, str]] = {
@@ -64,6 +65,9 @@ CASES: dict[str, tuple[Any, Any, int, str]] = {
     "MC-kernel": ((1000, 3000), (20, 300), 3,
                   "its coupling step alone: the four methods on trials x lines "
                   "(noise.problem.couple_all)"),
+    "cold-start": (1.0, 0.02, 2,
+                   "grcfbs run data/half_car_noise.toml in a new process, numba's cache "
+                   "empty (cold) and filled (warm)"),
 }
 ONE_THREAD = "-1-thread"
 _TWO = ("pipeline", "pipeline-1-thread", "pipeline-frf", "pipeline-frf-1-thread")
@@ -75,15 +79,18 @@ VARIANTS = {
     "L-reduced": _TWO + ("dense", "floor"),
     "MC": ("pipeline", "pipeline-1-thread", "one-trial-batches", "loop"),
     "MC-kernel": ("pipeline", "loop", "loop-couple", "floor"),
+    "cold-start": ("cold", "warm"),
 }
-BASELINE = {"MC": "loop", "MC-kernel": "loop"}
+BASELINE = {"MC": "loop", "MC-kernel": "loop", "cold-start": "warm"}
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def build(case: str, quick: bool) -> TwoSubsystems | HalfCarNoise | NoiseStudy:
+def build(case: str, quick: bool) -> TwoSubsystems | HalfCarNoise | NoiseStudy | ColdStart:
     """The prepared data of one case."""
     full, small, _, _ = CASES[case]
     size = small if quick else full
+    if case == "cold-start":
+        return ColdStart(size)
     if case.startswith("MC"):
         return (NoiseStudy if case == "MC" else HalfCarNoise)(*size)
     return TwoSubsystems(size)
@@ -92,6 +99,8 @@ def build(case: str, quick: bool) -> TwoSubsystems | HalfCarNoise | NoiseStudy:
 def size_label(case: str, quick: bool) -> str:
     """Dimensions of a case as run, e.g. ``2x100 DoF, k=3, 1000 lines``."""
     size = CASES[case][1 if quick else 0]
+    if case == "cold-start":
+        return "noise example" + ("" if size == 1.0 else f", trials and lines x {size}")
     if case.startswith("MC"):
         return f"{size[0]} trials x {size[1]} lines"
     return f"2x{size.n_dof} DoF, k={size.n_interface}, {size.n_lines} lines"
@@ -266,6 +275,10 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row = get.get((case, variant))
         return None if row is None else row["ratio_to_floor"]
 
+    def difference(case: str, slow: str, fast: str) -> float | None:
+        a, b = get.get((case, slow)), get.get((case, fast))
+        return None if not a or not b else a["seconds"] - b["seconds"]
+
     def threading(case: str, variant: str) -> float | None:
         return get.get((case, variant), {}).get("thread_speedup")
 
@@ -292,7 +305,9 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         ("L pipeline / floor <= 2.5", floor_ratio("L"), lambda v: v <= 2.5),
         ("L full / L-reduced >= 50", speedup("L", "pipeline", ("L-reduced", "pipeline")),
          lambda v: v >= 50),
-        ("MC loop / pipeline >= 10", speedup("MC", "loop"), lambda v: v >= 10),
+        ("MC loop / pipeline >= 20", speedup("MC", "loop"), lambda v: v >= 20),
+        ("cold-start cold - warm <= 3 s", difference("cold-start", "cold", "warm"),
+         lambda v: v <= 3.0),
         ("(info) MC loop / pipeline-1-thread", speedup("MC", "loop", ("MC", "pipeline-1-thread")),
          lambda v: True),
         ("(info) MC one-trial-batches / pipeline", speedup("MC", "one-trial-batches"),

@@ -22,7 +22,7 @@ def test_quick_benchmark_writes_rows_whose_checks_pass(tmp_path):
     report = json.loads(output.read_text())
     rows = {(row["case"], row["variant"]): row for row in report["rows"]}
     cases = {"S", "M3", "M20", "L", "L-reduced", "MC", "MC-kernel"}
-    assert {case for case, _ in rows} == cases
+    assert {case for case, _ in rows} == cases | {"cold-start"}
     assert {("MC", "loop"), ("MC-kernel", "loop"), ("L", "dense"), ("M3", "dense")} <= set(rows)
     for case in ("S", "M3", "M20", "L", "L-reduced"):  # default threading and one thread
         assert rows[(case, "pipeline")]["thread_speedup"] > 0
@@ -41,4 +41,9 @@ def test_quick_benchmark_writes_rows_whose_checks_pass(tmp_path):
         if variant != "floor" and row["seconds"] is not None:
             assert row["check_passed"] is True, (case, variant, row["check_error"])
     assert rows[("L", "dense")]["projected_memory_mb"] > 0  # skipped, memory projected
+    cold, warm = rows[("cold-start", "cold")], rows[("cold-start", "warm")]
+    assert cold["check_error"] == warm["check_error"] == 0.0    # the same numbers
+    assert cold["seconds"] > 0 and warm["seconds"] > 0
+    overhead = next(t for t in report["targets"] if t["target"].startswith("cold-start"))
+    assert overhead["value"] == cold["seconds"] - warm["seconds"]
     assert report["machine"]["cpu_count"] >= 1 and "| case |" in done.stdout

@@ -1,16 +1,16 @@
-"""What the compiled Monte Carlo kernel reads: the problem tables, built once per problem.
+"""What the compiled Monte Carlo kernel runs: the problem's tables and programs.
 
 :class:`KernelPlan` turns an assembly, the requested DoFs and the method list into
-the integer and float tables of :class:`pipeline.noise.kernel.KernelProblem` (one
-numba-compatible named tuple), and :func:`couple_and_store` runs the kernel on a
-batch of trials.  The method codes are those of
-:data:`pipeline.registry.KERNEL_CODES`.
+the tables of :class:`pipeline.noise.program.CouplingTables`, once per problem;
+:func:`couple_and_store` runs the kernel on a batch of trials with the program
+for the block entries that are nonzero in the batch (built on first use and kept
+on the plan: one per pattern of structural zeros).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,7 +20,8 @@ from pipeline.coupling.jetmundsen import interface_sides
 from pipeline.coupling.plan import DEFAULT_PLAN, CouplingPlan
 from pipeline.coupling.primal import assembled_dofs
 from pipeline.errors import DimensionError
-from pipeline.noise.kernel import KernelBatch, KernelProblem, run_kernel
+from pipeline.noise.kernel import TILE, KernelBatch, run_program
+from pipeline.noise.program import CouplingTables, Program, Term, build_program
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,17 +30,27 @@ class KernelPlan:
 
     Attributes
     ----------
-    problem : KernelProblem
-        The tables of the coupling problem (see :class:`pipeline.noise.kernel.KernelProblem`).
+    tables : CouplingTables
+        The coupling problem (see :class:`pipeline.noise.program.CouplingTables`).
+    methods : tuple of str
     bushing : ndarray, shape (n_freq, n_interface), complex
         Bushing receptance per pair (zero for rigid pairs).
+    flexible : ndarray of bool, shape (n_interface,)
+        Pairs with a bushing.
     block_shapes : tuple of (int, int)
         Outputs and inputs of every substructure block.
+    zero : tuple of ndarray of bool, each shape (n_out_s, n_in_s)
+        Block entries that are zero on every line of the noise-free blocks: the
+        only entries checked for being zero in a batch.
     """
 
-    problem: KernelProblem
+    tables: CouplingTables
+    methods: tuple[str, ...]
     bushing: np.ndarray
+    flexible: np.ndarray
     block_shapes: tuple[tuple[int, int], ...]
+    zero: tuple[np.ndarray, ...]
+    _programs: dict[bytes, Program] = field(default_factory=dict, repr=False)
 
     @classmethod
     def of(cls, assembly: Assembly, outputs: Sequence[str], inputs: Sequence[str],
@@ -61,37 +72,40 @@ class KernelPlan:
         if any(spec.successive for spec in specs):
             interface_sides(assembly)
         index = assembled_dofs(assembly) if registry.PRIMAL in methods else {}
-        terms = _entry_terms(assembly, outputs, inputs, registry.JETMUNDSEN in methods)
-        offsets = np.cumsum([0] + [len(t) for t in terms])
-        flat = [term for entry in terms for term in entry]
-        block, row, col = (np.array([t[i] for t in flat], dtype=np.intp).reshape(-1)
-                           for i in range(3))
-        primal_index = np.zeros((len(sizes), max(sizes)), dtype=np.intp)
-        for s, frf in enumerate(assembly.frfs):
-            primal_index[s, :len(frf.outputs)] = [index.get(label, 0) for label in frf.outputs]
-        bushings = np.array([(p, index[a], index[b]) for p, ((a, b), element)
-                             in enumerate(zip(assembly.pairs, assembly.bushings))
-                             if element is not None and index], dtype=np.intp).reshape(-1, 3)
+        tables = CouplingTables(
+            _entry_terms(assembly, outputs, inputs, registry.JETMUNDSEN in methods), k, len(outputs), len(inputs),
+            tuple(np.asarray(c, dtype=np.intp) for c in components),
+            [[index.get(label, 0) for label in f.outputs] for f in assembly.frfs] if index else [],
+            max(index.values(), default=0) + 1,
+            [index.get(label, 0) for label in outputs], [index.get(label, 0) for label in inputs],
+            [(p, index[a], index[b]) for p, ((a, b), element)
+             in enumerate(zip(assembly.pairs, assembly.bushings))
+             if element is not None and index])
         bushing = assembly.bushing_receptance()
         if bushing is None:
             bushing = np.zeros((assembly.frfs[0].frequency.size, k), dtype=np.complex128)
-        problem = KernelProblem(
-            np.array([registry.KERNEL_CODES[m] for m in methods], dtype=np.intp),
-            offsets.astype(np.intp), block, row, col,
-            np.array([t[3] for t in flat], dtype=np.float64), k, len(outputs), len(inputs),
-            primal_index, max(index.values(), default=0) + 1,
-            np.array([index.get(label, 0) for label in outputs], dtype=np.intp),
-            np.array([index.get(label, 0) for label in inputs], dtype=np.intp),
-            bushings, *(np.asarray(c, dtype=np.intp) for c in components))
-        return cls(problem, bushing,
-                   tuple((len(f.outputs), len(f.inputs)) for f in assembly.frfs))
+        return cls(tables, tuple(methods), bushing,
+                   np.array([element is not None for element in assembly.bushings], dtype=bool),
+                   tuple((len(f.outputs), len(f.inputs)) for f in assembly.frfs),
+                   tuple(~np.any(f.values != 0, axis=0) for f in assembly.frfs))
 
-
-Term = tuple[int, int, int, float]
+    def program(self, blocks: Sequence[np.ndarray]) -> Program:
+        """The program for the entries of ``blocks`` (batches) that are not zero throughout."""
+        nonzero = []
+        for values, zero in zip(blocks, self.zero):
+            mask = np.ones(zero.shape, dtype=bool)
+            for i, j in zip(*np.nonzero(zero)):
+                mask[i, j] = np.any(values[:, :, i, j])
+            nonzero.append(mask)
+        key = b"".join(np.packbits(mask).tobytes() for mask in nonzero)
+        if key not in self._programs:
+            self._programs[key] = build_program(self.tables, self.methods, nonzero,
+                                                self.flexible)
+        return self._programs[key]
 
 
 def _entry_terms(assembly: Assembly, outputs: Sequence[str], inputs: Sequence[str],
-                 transposed: bool) -> list[list[Term]]:
+                 transposed: bool) -> dict[str, list[list[Term]]]:
     """Signed block entries ``(substructure, row, col, sign)`` of G, C, R, R_t and U.
 
     ``R_t`` (the inputs as outputs) only when ``transposed``, else zero: a
@@ -112,7 +126,7 @@ def _entry_terms(assembly: Assembly, outputs: Sequence[str], inputs: Sequence[st
     r_t = ([[(t, p, q, b) for u, q, b in column if u == t] for column in cols
             for t, p in inp_as_out] if transposed else [[] for _ in range(len(cols) * len(inp))])
     u = [[(s, p, q, 1.0)] if s == t else [] for s, p in out for t, q in inp]
-    return g + c + r + r_t + u
+    return {"G": g, "C": c, "R": r, "R_t": r_t, "U": u}
 
 
 def couple_and_store(plan: KernelPlan, blocks: Sequence[np.ndarray], lines: slice,
@@ -143,10 +157,12 @@ def couple_and_store(plan: KernelPlan, blocks: Sequence[np.ndarray], lines: slic
     """
     n_batch, bushing = blocks[0].shape[0], plan.bushing[lines]
     _check_shapes(plan, blocks, bushing, exact, error, magnitude, first)
-    differences = np.zeros((n_batch, plan.problem.methods.size))
-    run_kernel(plan.problem, tuple(blocks),
+    differences = np.zeros((n_batch, len(plan.methods)))
+    program = plan.program(blocks)
+    run_program(program, tuple(blocks),
                KernelBatch(_parts(bushing), _parts(exact), 1.0 / np.abs(exact), peak, error,
-                           magnitude, first, differences))
+                           magnitude, first, differences),
+                np.zeros((program.n_registers, 2, TILE)), np.zeros(TILE, dtype=bool))
     return differences.max(axis=0, initial=0.0)
 
 
@@ -155,7 +171,7 @@ def _check_shapes(plan: KernelPlan, blocks: Sequence[np.ndarray], bushing: np.nd
                   ) -> None:
     """The compiled code does not check its indices: refuse arrays that do not fit."""
     n_batch, n_lines = blocks[0].shape[:2]
-    store = (plan.problem.methods.size, plan.problem.comp_rows.size)
+    store = (len(plan.methods), plan.tables.components[0].size)
     found = {"blocks": [b.shape for b in blocks], "lines": bushing.shape[0], "exact": exact.shape,
              "error": error.shape, "magnitude": magnitude.shape, "first": first}
     fits = (len(blocks) == len(plan.block_shapes)

@@ -1,0 +1,315 @@
+"""The Monte Carlo kernel's program: every method of one coupling problem as a list of
+complex lane operations, with the work on structurally zero entries left out.
+
+:func:`build_program` executes the coupling methods symbolically, once per
+problem: every complex quantity a method needs is a *register* (a vector of one
+tile's lines), and every arithmetic step an operation on registers.  A matrix
+entry that is zero for every line and trial (a block entry that was measured as
+zero, such as the cross terms of the half-car's independent front and rear
+corners, or an entry of ``G`` no term reaches) has no register, and every step it
+would enter is dropped: ``x - 0 * y`` is ``x``, and a zero candidate is never
+chosen as a pivot.  So a block-diagonal substructure is inverted block by block
+without a line of code saying so.  The compiled interpreter
+(:func:`pipeline.noise.kernel.run_program`) then runs the list on every tile; it
+is the same small function for every problem, so it compiles once, in a second
+or two, and never again for another problem size.
+
+The methods (codes from :data:`pipeline.registry.KERNEL_CODES`):
+
+``lm-fbs``
+    ``H = U - C (G^-1 R)`` with ``G = B Y B^T`` (plus the bushing receptances on
+    its diagonal), ``C = (Y B^T)[outputs]``, ``R = (B Y)[:, inputs]`` and
+    ``U = Y[outputs, inputs]``.
+``jetmundsen``
+    Eq. 10 as printed: ``R`` replaced by the transpose of the column block at the
+    inputs, solved together with ``lm-fbs`` (one factorisation of ``G``).
+``jetmundsen-measured``
+    ``H = U - (C G^-1) R``: the same algebra as ``lm-fbs``, associated the other
+    way (``G^T`` factorised for ``C^T``), so the two differ by round-off only.
+``primal``
+    ``Z = sum_s L_s^T Y_s^-1 L_s`` (plus the bushing stiffnesses), ``H = Z^-1`` at
+    the requested rows and columns.
+
+Solves are Gaussian elimination with partial pivoting done per line by
+compare-and-select (the row with the larger pivot magnitude is selected without
+a branch), then back substitution.  Only the requested components are formed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from pipeline import registry
+
+# operation codes of the interpreter (pipeline.noise.kernel.run_program)
+COPY, ACC, ONE, RECIP, MUL, MSUB, PIVOT, SWAP = range(8)
+#: Register that is never written: the constant zero.
+ZERO = 0
+
+Cell = int | None       # a register, or None for an entry that is structurally zero
+Term = tuple[int, int, int, float]
+
+
+class Program(NamedTuple):
+    """What the interpreter runs on every tile (arrays of the compiled code).
+
+    Attributes
+    ----------
+    ops : ndarray of int, shape (n_ops, 4)
+        ``(code, dst, a, b)`` per operation, in order.
+    scale : ndarray of float, shape (n_ops,)
+        Real factor of ``COPY`` and ``ACC`` (``dst = s a``, ``dst += s a``).
+    loads : ndarray of int, shape (n_loads, 4)
+        ``(substructure, row, col, register)``: block entries read into registers.
+    bushings : ndarray of int, shape (n_bushing_loads, 2)
+        ``(pair, register)``: bushing receptances read into registers.
+    results : ndarray of int, shape (n_methods, n_comp)
+        Register holding each method's coupled component (``ZERO``: zero).
+    n_registers : int
+    """
+
+    ops: np.ndarray
+    scale: np.ndarray
+    loads: np.ndarray
+    bushings: np.ndarray
+    results: np.ndarray
+    n_registers: int
+
+
+class CouplingTables(NamedTuple):
+    """The coupling problem in the terms the program is built from (by ``KernelPlan``).
+
+    Attributes
+    ----------
+    entries : dict of str to list of list of Term
+        ``"G"`` (k x k, row-major), ``"C"`` (n_out x k), ``"R"`` and ``"R_t"``
+        (k x n_in) and ``"U"`` (n_out x n_in): each entry's signed block terms
+        ``(substructure, row, col, sign)``.
+    k, n_out, n_in : int
+    components : tuple of (ndarray, ndarray)
+        Output and input position of every requested component.
+    primal_index : list of list of int
+        Assembled DoF of each substructure DoF (primal only).
+    n_primal : int
+    primal_rows, primal_cols : list of int
+        Assembled DoF of each output and input.
+    bushings : list of (int, int, int)
+        Pair and the two assembled DoFs of every bushing (primal only).
+    """
+
+    entries: dict[str, list[list[Term]]]
+    k: int
+    n_out: int
+    n_in: int
+    components: tuple[np.ndarray, np.ndarray]
+    primal_index: list[list[int]]
+    n_primal: int
+    primal_rows: list[int]
+    primal_cols: list[int]
+    bushings: list[tuple[int, int, int]]
+
+
+class _Builder:
+    """Registers and operations of a program under construction."""
+
+    def __init__(self, nonzero: Sequence[np.ndarray], flexible: np.ndarray) -> None:
+        self.ops: list[tuple[int, int, int, int]] = []
+        self.scale: list[float] = []
+        self.loads: dict[tuple[int, int, int], int] = {}
+        self.bushing_loads: dict[int, int] = {}
+        self.nonzero, self.flexible = nonzero, flexible
+        self.n_registers = ZERO + 1
+
+    def new(self) -> int:
+        self.n_registers += 1
+        return self.n_registers - 1
+
+    def emit(self, code: int, dst: int, a: int = ZERO, b: int = ZERO, scale: float = 1.0
+             ) -> int:
+        self.ops.append((code, dst, a, b))
+        self.scale.append(scale)
+        return dst
+
+    def block(self, s: int, row: int, col: int) -> Cell:
+        """The register of a block entry (loaded on first use), None where it is zero."""
+        if not self.nonzero[s][row, col]:
+            return None
+        if (s, row, col) not in self.loads:
+            self.loads[(s, row, col)] = self.new()
+        return self.loads[(s, row, col)]
+
+    def bushing(self, pair: int) -> Cell:
+        """The register of a pair's bushing receptance, None for a rigid pair."""
+        if not self.flexible[pair]:
+            return None
+        if pair not in self.bushing_loads:
+            self.bushing_loads[pair] = self.new()
+        return self.bushing_loads[pair]
+
+    def entry(self, terms: Sequence[Term]) -> Cell:
+        """A fresh register holding the sum of signed block entries (None if all are zero)."""
+        present = [(cell, sign) for s, row, col, sign in terms
+                   if (cell := self.block(s, row, col)) is not None]
+        if not present:
+            return None
+        dst = self.emit(COPY, self.new(), present[0][0], scale=present[0][1])
+        for cell, sign in present[1:]:
+            self.emit(ACC, dst, cell, scale=sign)
+        return dst
+
+    def add(self, dst: Cell, value: Cell, sign: float = 1.0) -> Cell:
+        """``dst + sign * value`` in ``dst`` (a fresh register where ``dst`` is zero)."""
+        if value is None:
+            return dst
+        if dst is None:
+            return self.emit(COPY, self.new(), value, scale=sign)
+        return self.emit(ACC, dst, value, scale=sign)
+
+    def subtract_product(self, dst: Cell, a: Cell, b: Cell) -> Cell:
+        """``dst - a b`` in ``dst`` (a fresh register where ``dst`` is zero)."""
+        if a is None or b is None:
+            return dst
+        if dst is None:
+            dst = self.emit(COPY, self.new(), ZERO)
+        return self.emit(MSUB, dst, a, b)
+
+    def own(self, cells: list[list[Cell]]) -> list[list[Cell]]:
+        """Copies of ``cells`` in fresh registers (a solve overwrites its operands)."""
+        return [[None if c is None else self.emit(COPY, self.new(), c) for c in row]
+                for row in cells]
+
+    def solve(self, a: list[list[Cell]], b: list[list[Cell]]) -> list[list[Cell]]:
+        """``a^-1 b`` (``a`` n x n, ``b`` n x m) by elimination with partial pivoting."""
+        a, b = self.own(a), self.own(b)
+        n, pivots = len(a), []
+        for col in range(n):
+            for r in range(col + 1, n):
+                if a[r][col] is None:      # |0| never beats the pivot: no swap
+                    continue
+                self.emit(PIVOT, ZERO, a[r][col], ZERO if a[col][col] is None else a[col][col])
+                for x, first in ((a, col), (b, 0)):
+                    for c in range(first, len(x[col])):
+                        self._swap(x, col, r, c)
+            pivot = self.emit(RECIP, self.new(), ZERO if a[col][col] is None else a[col][col])
+            pivots.append(pivot)
+            for r in range(col + 1, n):
+                if a[r][col] is None:
+                    continue
+                self.emit(MUL, a[r][col], a[r][col], pivot)
+                for c in range(col + 1, n):
+                    a[r][c] = self.subtract_product(a[r][c], a[r][col], a[col][c])
+                for c in range(len(b[r])):
+                    b[r][c] = self.subtract_product(b[r][c], a[r][col], b[col][c])
+        for col in range(n - 1, -1, -1):
+            for c in range(len(b[col])):
+                for r in range(col + 1, n):
+                    b[col][c] = self.subtract_product(b[col][c], a[col][r], b[r][c])
+                if b[col][c] is not None:
+                    self.emit(MUL, b[col][c], b[col][c], pivots[col])
+        return b
+
+    def _swap(self, x: list[list[Cell]], i: int, j: int, c: int) -> None:
+        """Swap ``x[i][c]`` and ``x[j][c]`` on the lines the last ``PIVOT`` selected."""
+        if x[i][c] is None and x[j][c] is None:
+            return
+        for row in (i, j):
+            if x[row][c] is None:
+                x[row][c] = self.emit(COPY, self.new(), ZERO)
+        self.emit(SWAP, ZERO, x[i][c], x[j][c])
+
+    def identity(self, n: int, columns: Sequence[int]) -> list[list[Cell]]:
+        """Columns ``columns`` of the n x n identity."""
+        return [[self.emit(ONE, self.new()) if i == c else None for c in columns]
+                for i in range(n)]
+
+
+def build_program(tables: CouplingTables, methods: Sequence[str],
+                  nonzero: Sequence[np.ndarray], flexible: np.ndarray) -> Program:
+    """The program of ``methods`` on the coupling problem ``tables``.
+
+    Parameters
+    ----------
+    tables : CouplingTables
+    methods : sequence of str
+        Coupling methods, in the study's order.
+    nonzero : sequence of ndarray of bool, each shape (n_out_s, n_in_s)
+        Block entries that may be nonzero (False: zero on every line and trial).
+    flexible : ndarray of bool, shape (k,)
+        Pairs with a bushing.
+
+    Returns
+    -------
+    Program
+    """
+    build = _Builder(nonzero, flexible)
+    rows, cols = (np.asarray(c, dtype=np.intp) for c in tables.components)
+    used_cols = sorted(set(cols.tolist()))
+    position = {c: i for i, c in enumerate(used_cols)}
+    entries = {name: [build.entry(terms) for terms in table]
+               for name, table in tables.entries.items()}
+    k, n_in = tables.k, tables.n_in
+
+    def grid(name: str, n: int, m: int) -> list[list[Cell]]:
+        return [entries[name][i * m:(i + 1) * m] for i in range(n)]
+
+    g = grid("G", k, k)
+    for i in range(k):
+        g[i][i] = build.add(g[i][i], build.bushing(i))
+    c_block, r_block, u = grid("C", tables.n_out, k), grid("R", k, n_in), grid("U", tables.n_out, n_in)
+    specs = [registry.method(m) for m in methods]
+    codes = [registry.KERNEL_CODES[m] for m in methods]
+    solved: dict[int, list[list[Cell]]] = {}
+    dual = {registry.KERNEL_CODES[registry.LM_FBS], registry.KERNEL_CODES[registry.JETMUNDSEN]}
+    if dual & set(codes):
+        r_t = grid("R_t", k, n_in)
+        rhs = [[r_block[j][c] for c in used_cols] + [r_t[j][c] for c in used_cols]
+               for j in range(k)]
+        both = build.solve(g, rhs)
+        solved[registry.KERNEL_CODES[registry.LM_FBS]] = [row[:len(used_cols)] for row in both]
+        solved[registry.KERNEL_CODES[registry.JETMUNDSEN]] = [row[len(used_cols):] for row in both]
+    results = np.full((len(methods), rows.size), ZERO, dtype=np.intp)
+    for m, (spec, code) in enumerate(zip(specs, codes)):
+        if spec.name == registry.PRIMAL:
+            h = _primal(build, tables, used_cols)
+            results[m] = [ZERO if (cell := h[tables.primal_rows[o]][position[c]]) is None
+                          else cell for o, c in zip(rows, cols)]
+            continue
+        if spec.name == registry.JETMUNDSEN_MEASURED:
+            left = build.solve([[g[j][i] for j in range(k)] for i in range(k)],
+                               [[c_block[o][j] for o in range(tables.n_out)] for j in range(k)])
+        for q, (o, c) in enumerate(zip(rows, cols)):
+            cell = build.add(None, u[o][c])
+            for j in range(k):
+                if spec.name == registry.JETMUNDSEN_MEASURED:
+                    cell = build.subtract_product(cell, left[j][o], r_block[j][c])
+                else:
+                    cell = build.subtract_product(cell, c_block[o][j], solved[code][j][position[c]])
+            results[m, q] = ZERO if cell is None else cell
+    return Program(np.array(build.ops, dtype=np.intp).reshape(-1, 4),
+                   np.array(build.scale, dtype=np.float64),
+                   np.array([(*key, reg) for key, reg in build.loads.items()],
+                            dtype=np.intp).reshape(-1, 4),
+                   np.array(list(build.bushing_loads.items()), dtype=np.intp).reshape(-1, 2),
+                   results, build.n_registers)
+
+
+def _primal(build: _Builder, tables: CouplingTables, used_cols: Sequence[int]
+            ) -> list[list[Cell]]:
+    """``Z^-1`` at the input columns ``used_cols``, rows by assembled DoF."""
+    n = tables.n_primal
+    z: list[list[Cell]] = [[None] * n for _ in range(n)]
+    for s, index in enumerate(tables.primal_index):
+        size = len(index)
+        block = [[build.block(s, i, j) for j in range(size)] for i in range(size)]
+        inverse = build.solve(block, build.identity(size, range(size)))
+        for i in range(size):
+            for j in range(size):
+                z[index[i]][index[j]] = build.add(z[index[i]][index[j]], inverse[i][j])
+    for pair, i, j in tables.bushings:
+        stiffness = build.emit(RECIP, build.new(), build.bushing(pair))
+        for (p, q), sign in (((i, i), 1.0), ((j, j), 1.0), ((i, j), -1.0), ((j, i), -1.0)):
+            z[p][q] = build.add(z[p][q], stiffness, sign)
+    return build.solve(z, build.identity(n, [tables.primal_cols[c] for c in used_cols]))
