@@ -65,20 +65,16 @@ FrfKind = Literal["receptance", "mobility", "accelerance"]
 
 @dataclass(frozen=True)
 class VirtualPoints:
-    """``vpt``: a file substructure measured around its interfaces, coupled at virtual
-    points (:func:`pipeline.vpt.transform_substructure`)."""
+    """``vpt``: a file substructure coupled at virtual points (:mod:`pipeline.vpt`)."""
 
-    channels: str = _doc("channel table (.csv .parquet .xlsx) relative to the config: one row "
-                         "per FRF output, pyFBS columns")
+    channels: str = _doc("channel table (.csv .parquet .xlsx), one row per FRF output")
     impacts: str = _doc("impact table: one row per FRF input")
-    points: str | tuple[str, ...] = _doc(
-        "virtual-point table, or pyFBS's two (VP channels, VP references) as a list")
-    weights: dict[str, float] = _doc("weight >= 0 per channel or impact label (default 1; 0 "
-                                     "leaves it out of the reduction)", {})
-    label_column: str = _doc("column of the channel and impact tables holding the FRF DoF "
-                             "label (after rename)", "Name")
-    threshold: float = _doc("band overall consistency below which a VirtualPointWarning "
-                            "names the VP's worst channel or impact (0: never)", 0.9)
+    points: str | tuple[str, ...] = _doc("VP table, or pyFBS's two (VP channels, VP references)")
+    weights: dict[str, float] = _doc("weight >= 0 per channel/impact label (default 1)", {})
+    label_column: str = _doc("table column of the FRF DoF label (after rename)", "Name")
+    threshold: float = _doc("warn below this band overall consistency (0: never)", 0.9)
+    rename: dict[str, str] = _doc("VP DoF label -> study label, after the transformation", {})
+    layout_check: LayoutCheck | None = _doc("over-determined vs. minimal layout", None)
 
 
 @dataclass(frozen=True)
@@ -139,12 +135,9 @@ class SubstructureUncertainty:
         "repeats (the mean of the file and uncertainty.files), std (a std column of a "
         "tidy CSV or Parquet file) or test-rig (an analytic model measured by the "
         "simulated test rig inside the study)")
-    averages: int | None = _doc("coherence, test-rig: Welch segments averaged per entry",
-                                None)
-    overlap: float = _doc("coherence, test-rig: fraction of a segment shared by neighbours",
-                          0.5)
-    window: str = _doc("coherence, test-rig: segment window, a scipy.signal.get_window name",
-                       "hann")
+    averages: int | None = _doc("coherence, test-rig: Welch segments per entry", None)
+    overlap: float = _doc("coherence, test-rig: share of a segment overlapping the next", 0.5)
+    window: str = _doc("coherence, test-rig: segment window (scipy.signal.get_window)", "hann")
     files: tuple[str, ...] = _doc("repeats: further files measuring the same entries, read "
                                   "like the substructure's file", ())
     level: float | None = _doc("test-rig: sensor noise RMS / response RMS", None)
@@ -266,19 +259,27 @@ class TestRigSection:
 
 
 @dataclass(frozen=True)
+class LayoutCheck:
+    """``vpt.layout_check``: the VP layout against a minimal one under test-rig noise."""
+
+    level: float = _doc("test-rig sensor noise RMS / response RMS, > 0")
+    trials: int = _doc("seeded simulated tests, >= 1", 20)
+    seed: int = _doc("seed of the simulated tests", 0)
+    test_rig: TestRigSection = _doc("the simulated measurement", TestRigSection())
+
+
+@dataclass(frozen=True)
 class NoiseCase:
     """``[[noise.cases]]``: one noise model (or composition), scanned over levels."""
 
-    models: tuple[NoiseModelName, ...] = _doc(
-        "noise models applied in order, each at the scanned level")
+    models: tuple[NoiseModelName, ...] = _doc("noise models applied in order, at each level")
     levels: tuple[float, ...] = _doc(
         "levels: relative std (proportional, floor, calibration) or sensor noise RMS / "
         "response RMS (test-rig)")
     name: str = _doc("name in noise.parquet's noise_model column (default: models joined "
                      "by '+')", "")
     placement: NoisePlacement = _doc("entries that receive noise", "all")
-    substructures: tuple[str, ...] = _doc(
-        "substructure names, for placement = 'substructures'", ())
+    substructures: tuple[str, ...] = _doc("names, for placement = 'substructures'", ())
     reciprocal: bool = _doc("make noisy blocks symmetric (measure i <= j only)", False)
     trials: int = _doc("Monte Carlo trials of this case (0 = noise.trials)", 0)
     test_rig: TestRigSection | None = _doc("test-rig settings (test-rig model only)", None)
@@ -344,8 +345,7 @@ class NoiseSection:
     cases: tuple[NoiseCase, ...] = _doc("noise cases")
     trials: int = _doc("Monte Carlo trials per case and level", 1000)
     methods: tuple[NoiseMethod, ...] = _doc(
-        "coupling methods compared on the same draws",
-        registry.noise_method_names())
+        "coupling methods compared on the same draws", registry.noise_method_names())
     components: tuple[tuple[str, str], ...] = _doc(
         "(output, input) pairs with statistics (default: report.components)", ())
     memory_budget_mb: float = _doc("bound on the Monte Carlo working arrays, MB", 1024.0)

@@ -26,6 +26,7 @@ from pipeline.noise.study import NoiseStudyResult
 from pipeline.plan import Plan
 from pipeline.reference import Modes
 from pipeline.vpt import consistency_summary
+from pipeline.vpt.layout import LayoutResult
 from pipeline.warnings_log import collected
 from pipeline.noise.variant_findings import variant_summary
 from pipeline.uncertainty.study import StudyUncertainty
@@ -48,6 +49,7 @@ class StudyResult:
     timings: dict[str, float] = field(default_factory=dict)
     noise: NoiseStudyResult | None = None
     uncertainty: StudyUncertainty | None = None
+    layout_checks: dict[str, LayoutResult] = field(default_factory=dict)
 
     @property
     def methods(self) -> dict[str, FRF]:
@@ -218,6 +220,8 @@ def summary(result: StudyResult) -> dict[str, Any]:
     if plan.virtual_points:
         document["virtual_points"] = {name: consistency_summary(points)
                                       for name, points in plan.virtual_points.items()}
+        for name, check in result.layout_checks.items():
+            document["virtual_points"][name]["layout_check"] = check.summary()
     document.update({
         "timings_s": {stage: round(t, 4) for stage, t in result.timings.items()},
         "versions": versions(),

@@ -28,6 +28,7 @@ from pipeline.reference import modes as assembly_modes
 from pipeline.report.validation import build_report
 from pipeline.results import StudyResult, frf_table, summary
 from pipeline.uncertainty.study import measure_substructures, study_uncertainty
+from pipeline.vpt.substructure import layout_checks, layout_plans
 
 
 def _remove_dummy_mass(frf: FRF, plan: Plan) -> FRF:
@@ -86,7 +87,8 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
     """Compute every coupled and reference FRF and their errors against the reference.
 
     Substructures with an uncertainty are coupled as measured (a test-rig substructure:
-    its simulated measurement), and the lm-fbs result gets its first-order std.
+    its simulated measurement), and the lm-fbs result gets its first-order std.  A
+    substructure with ``vpt.layout_check`` gets its layout check.
 
     The noise study's tasks run on ``backend`` (default: in this process).  Its
     exact curve is the analytic reference where there is one, else the coupling
@@ -103,6 +105,11 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
     references, modes = _references(plan, timings)
     exact = references.get(plan.reference) if plan.reference else None
     coupled, dummy_error = _couple(plan, frfs, exact, timings)
+    layouts = {}
+    if layout_plans(plan.substructures):
+        with timed(timings, "layout check"):
+            layouts = layout_checks(plan.substructures, clean, config.coupling, plan.sides,
+                                    plan.bushings or None)
     uncertainty = None
     if plan.uncertainty is not None:
         with timed(timings, "uncertainty"):
@@ -125,7 +132,7 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
             noise = run_noise_study(problem, config.noise, resonances, backend=backend,
                                     chunk_lines=config.compute.chunk_lines)
     return StudyResult(plan, coupled, references, errors, modes, dummy_error, timings, noise,
-                       uncertainty)
+                       uncertainty, layouts)
 
 
 def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False

@@ -43,7 +43,7 @@ def build_report(result: StudyResult) -> Report:
             ["name", "value", "unit", "description"], plan.parameters.table(),
             caption=f"from {plan.parameter_file.name}")
     add_substructures(report, plan)
-    add_virtual_points(report, plan.virtual_points)
+    add_virtual_points(report, plan.virtual_points, result.layout_checks)
     _modes(report, result)
     _frf_figures(report, result)
     if result.uncertainty is not None:

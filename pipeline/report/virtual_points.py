@@ -1,4 +1,5 @@
-"""The report's "Virtual points" section: each VP's consistency, and its worst rows."""
+"""The report's "Virtual points" section: each VP's consistency, its worst rows, and the
+over-determined against minimal layout check."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import numpy as np
 from pipeline.report.builder import Report
 from pipeline.report.interactive import Curve, Panel, Plot
 from pipeline.vpt import PointConsistency
+from pipeline.vpt.layout import LayoutResult
 
 #: Curve colours of channels (sensors) and impacts.
 SENSOR, IMPACT = "#1f77b4", "#d95f02"
@@ -52,10 +54,39 @@ def _worst_row(name: str, point: PointConsistency) -> tuple[object, ...]:
             impact or "-", impact_value)
 
 
+def _layout_rows(name: str, check: LayoutResult) -> list[tuple[object, ...]]:
+    rows = []
+    for layout in check.plan.layouts:
+        points = check.rows(layout).values()
+        rows.append((name, layout, sum(len(p["channels"]) for p in points),
+                     sum(len(p["impacts"]) for p in points), check.error(layout)))
+    return rows
+
+
+def add_layout_checks(report: Report, checks: Mapping[str, LayoutResult]) -> None:
+    """A sentence per checked substructure (its ratio) and a table of both layouts."""
+    for name, check in checks.items():
+        options = check.plan.options
+        verdict = "smaller" if check.ratio < 1 else "not smaller"
+        report.add_text(
+            f"Layout check of {name}: with the simulated test rig ({options.level:g} sensor "
+            f"noise, {options.test_rig.averages} averages, {options.trials} trials, seed "
+            f"{options.seed}), coupling ({check.method}) with every channel and impact gives "
+            f"{check.ratio:.3g} times the coupled error of the minimal layout (per VP the "
+            f"best-conditioned channels and impacts, as many as its DoFs): {verdict}.")
+    report.add_table(
+        ["substructure", "layout", "VP channels", "VP impacts", "median coupled error"],
+        [row for name, check in checks.items() for row in _layout_rows(name, check)],
+        caption="median over trials of the median over lines of ||Y - Y_0||_F / ||Y_0||_F "
+                "over the coupled outputs and inputs, Y_0 the noise-free coupling")
+
+
 def add_virtual_points(report: Report,
-                       virtual_points: Mapping[str, tuple[PointConsistency, ...]]) -> None:
+                       virtual_points: Mapping[str, tuple[PointConsistency, ...]],
+                       layout_checks: Mapping[str, LayoutResult] | None = None) -> None:
     """The section (nothing without virtual points): a table of each VP's lowest overall
-    consistency and least consistent channel and impact, then one plot per VP."""
+    consistency and least consistent channel and impact, the layout checks, then one
+    plot per VP."""
     if not virtual_points:
         return
     report.section("Virtual points")
@@ -73,6 +104,8 @@ def add_virtual_points(report: Report,
          for point in points],
         caption="lowest overall consistency over the lines; worst channel and impact by "
                 "band specific consistency (nan: as many rows as DoFs, none is checked)")
+    if layout_checks:
+        add_layout_checks(report, layout_checks)
     for name, points in virtual_points.items():
         for point in points:
             title = f"{name}: virtual point {point.grouping} ({point.name})"

@@ -6,18 +6,42 @@ study's axis and in receptance, it is transformed to its virtual points
 (:func:`pipeline.vpt.transform_substructure`), so the interfaces name VP DoFs
 (``"<vp>:+X"`` ... ``"<vp>:+RZ"``) and the consistency of every VP is kept for
 the summary and the report.  The tables are paths relative to the config; they
-become inputs of the run (hashed in ``summary.json["inputs"]``).
+become inputs of the run (hashed in ``summary.json["inputs"]``).  ``rename`` maps
+VP DoF labels to study labels after the transformation (``"1:+Z" = "u1"``), and
+``layout_check`` compares the layout with a minimal one under simulated test-rig
+noise (:mod:`pipeline.vpt.layout`) when the study runs.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.config import StudyConfig, VirtualPoints
+import numpy as np
+
+from pipeline.config import CouplingSection, LayoutCheck, StudyConfig, VirtualPoints
+from pipeline.coupling import Bushing
 from pipeline.errors import PipelineError
+from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure
-from pipeline.vpt import PointConsistency, transform_substructure
+from pipeline.registry import LM_FBS
+from pipeline.vpt import Geometry, PointConsistency, load_geometry, transform_substructure
+from pipeline.vpt.layout import MAX_SUBSETS, LayoutPlan, LayoutResult, run_layout_check, \
+    subset_count
+
+
+@dataclass(frozen=True, eq=False)
+class VirtualPointSubstructure(MeasuredSubstructure):
+    """A file substructure transformed to its virtual points.
+
+    Parameters
+    ----------
+    layout : LayoutPlan or None
+        Its ``vpt.layout_check``, None without one.
+    """
+
+    layout: LayoutPlan | None = None
 
 
 def _table(name: str, config: StudyConfig, key: str, problems: list[str]) -> Path:
@@ -48,10 +72,11 @@ def to_virtual_points(substructure: MeasuredSubstructure, section: VirtualPoints
 
     Returns
     -------
-    (MeasuredSubstructure, tuple of PointConsistency) or None
-        The substructure with receptance ``T_u Y T_f^T`` (VP DoFs, then
-        pass-through channels and impacts) and the tables among its sources; one
-        consistency per VP.  None when there were problems.
+    (VirtualPointSubstructure, tuple of PointConsistency) or None
+        The substructure with receptance ``T_u Y T_f^T`` (VP DoFs, renamed by
+        ``section.rename``, then pass-through channels and impacts), the tables
+        among its sources and its layout check's plan; one consistency per VP.
+        None when there were problems.
     """
     before = len(problems)
     channels = _table(section.channels, config, f"{where}.channels", problems)
@@ -64,6 +89,8 @@ def to_virtual_points(substructure: MeasuredSubstructure, section: VirtualPoints
     if not 0.0 <= section.threshold <= 1.0:
         problems.append(f"{where}.threshold: must be in [0, 1] (0: never warn), got "
                         f"{section.threshold}")
+    if section.layout_check is not None:
+        _check_options(section.layout_check, f"{where}.layout_check", problems)
     if len(problems) > before:
         return None
     try:
@@ -73,6 +100,110 @@ def to_virtual_points(substructure: MeasuredSubstructure, section: VirtualPoints
     except PipelineError as err:
         problems.append(f"{where}: {err}")
         return None
+    frf = _renamed(frf, section.rename, f"{where}.rename", problems)
+    layout = None
+    if section.layout_check is not None and frf is not None:
+        geometry = load_geometry(channels, impacts, points, label_column=section.label_column)
+        layout = _layout(substructure.receptance, geometry, section, where, problems)
+    if len(problems) > before:
+        return None
     sources = (*substructure.sources, channels, impacts,
                *(points if isinstance(points, list) else [points]))
-    return replace(substructure, receptance=frf, sources=sources), consistency
+    return VirtualPointSubstructure(substructure.name, frf, substructure.source, sources,
+                                    layout), consistency
+
+
+def _renamed(frf: FRF, rename: Mapping[str, str], where: str, problems: list[str]
+             ) -> FRF | None:
+    """``frf`` with ``rename`` applied; unknown keys and clashing labels are problems."""
+    labels = tuple(dict.fromkeys(frf.outputs + frf.inputs))
+    unknown = sorted(set(rename) - set(labels))
+    if unknown:
+        problems.append(f"{where}: {unknown} are not DoFs of the transformed FRF; its DoFs "
+                        f"are {list(labels)}")
+        return None
+    renamed = frf.relabel(rename)
+    for side in (renamed.outputs, renamed.inputs):
+        repeated = sorted({label for label in side if side.count(label) > 1})
+        if repeated:
+            problems.append(f"{where}: gives {repeated} to more than one DoF; each new label "
+                            "must be unused")
+            return None
+    return renamed
+
+
+def _check_options(options: LayoutCheck, where: str, problems: list[str]) -> None:
+    if not options.level > 0:
+        problems.append(f"{where}.level: the test-rig noise level must be > 0, got "
+                        f"{options.level}")
+    if options.trials < 1:
+        problems.append(f"{where}.trials: need >= 1 simulated test, got {options.trials}")
+    rig = options.test_rig
+    if rig.averages < 2:
+        problems.append(f"{where}.test_rig.averages: H1 needs >= 2 Welch segments, got "
+                        f"{rig.averages}")
+    if not 0 <= rig.overlap < 1:
+        problems.append(f"{where}.test_rig.overlap: must satisfy 0 <= overlap < 1, got "
+                        f"{rig.overlap}")
+
+
+def _layout(measured: FRF, geometry: Geometry, section: VirtualPoints, where: str,
+            problems: list[str]) -> LayoutPlan | None:
+    """The layout check's plan; None (with problems) when there is nothing to compare,
+    too much to try or an axis the test rig cannot simulate."""
+    counts = subset_count(geometry, section.weights)
+    refused = []
+    if where.startswith("reference"):
+        refused.append(f"{where}.layout_check: applies to substructures (a reference is not "
+                       "coupled); remove it")
+    if all(n == 1 for n in counts.values()):
+        refused.append(f"{where}.layout_check: every VP has exactly as many channels and "
+                       "impacts as DoFs, so it is its own minimal layout; add channels or "
+                       "impacts, or remove layout_check")
+    many = {side: n for side, n in counts.items() if n > MAX_SUBSETS}
+    if many:
+        refused.append(f"{where}.layout_check: the minimal layout tries every subset, and "
+                       f"{many} exceed {MAX_SUBSETS}; give fewer rows weight > 0 or remove "
+                       "layout_check")
+    step = np.diff(measured.frequency)
+    if step.size == 0 or not np.allclose(step, step[0], rtol=1e-9, atol=0.0):
+        refused.append(f"{where}.layout_check: the test rig simulates a Welch estimate, "
+                       "which needs a uniformly spaced frequency axis")
+    problems += refused
+    return None if refused else LayoutPlan.build(section.layout_check, measured, geometry,
+                                                 section.weights, section.rename)
+
+
+def layout_plans(substructures: Sequence[object]) -> dict[int, LayoutPlan]:
+    """The layout check of each substructure that has one, by position."""
+    return {i: s.layout for i, s in enumerate(substructures)
+            if isinstance(s, VirtualPointSubstructure) and s.layout is not None}
+
+
+def layout_checks(substructures: Sequence[MeasuredSubstructure | object], frfs: Sequence[FRF],
+                  coupling: CouplingSection, sides: tuple[Sequence[str], Sequence[str]],
+                  bushings: Mapping[tuple[str, str], Bushing] | None
+                  ) -> dict[str, LayoutResult]:
+    """Run every substructure's layout check, by substructure name.
+
+    Parameters
+    ----------
+    substructures : sequence
+        The study's substructures (those with a layout check are
+        :class:`VirtualPointSubstructure`).
+    frfs : sequence of FRF
+        Their noise-free receptances on the study's axis.
+    coupling : CouplingSection
+        Interfaces, methods (lm-fbs when listed, else the first) and regularisation.
+    sides : (outputs, inputs)
+        The coupled DoFs compared.
+    bushings : mapping, optional
+        The study's interface bushings.
+    """
+    method = LM_FBS if LM_FBS in coupling.methods else coupling.methods[0]
+    regularisation = (None if coupling.regularisation is None
+                      else coupling.regularisation.options())
+    return {substructures[i].name: run_layout_check(
+        plan, i, frfs, coupling.interfaces, *sides, method=method,
+        interface_compliance=bushings, regularisation=regularisation)
+        for i, plan in layout_plans(substructures).items()}

@@ -23,7 +23,7 @@ exactly (``assembly_measured.parquet``, noise-free), so that the study
 from __future__ import annotations
 
 import argparse
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -300,19 +300,25 @@ def write_matrices(model: LumpedModel, path: Path, *, overwrite: bool = False) -
     return atomic_write(prepare_target(path, overwrite=overwrite), write)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``python -m pipeline.vpt.synth OUT_DIR [--noise L] [--seed S]``."""
-    parser = argparse.ArgumentParser(prog="python -m pipeline.vpt.synth",
-                                     description=__doc__.splitlines()[0])
+def command(write: Callable[..., list[Path]], prog: str, description: str,
+            argv: Sequence[str] | None) -> int:
+    """``prog OUT_DIR [--noise L] [--seed S] [--overwrite]``: call ``write`` (a
+    ``synthesize``) with them and print the files it wrote; exit status 0."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
     parser.add_argument("out_dir")
     parser.add_argument("--noise", type=float, default=0.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--overwrite", action="store_true")
     options = parser.parse_args(argv)
-    for path in synthesize(options.out_dir, noise=options.noise, seed=options.seed,
-                           overwrite=options.overwrite):
+    for path in write(options.out_dir, noise=options.noise, seed=options.seed,
+                      overwrite=options.overwrite):
         print(path)  # the command's output: the files written
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``python -m pipeline.vpt.synth OUT_DIR [--noise L] [--seed S]``."""
+    return command(synthesize, "python -m pipeline.vpt.synth", __doc__.splitlines()[0], argv)
 
 
 if __name__ == "__main__":
