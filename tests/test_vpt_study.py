@@ -50,7 +50,8 @@ def test_example_couples_at_the_vps_to_the_exact_assembly(example: Path) -> None
     assert max(summary["max_relative_error"].values()) <= 1e-8
     assert summary["warnings"] == []
     assert str(DATA / "vpt_mounts" / "channels.csv") in summary["inputs"]
-    points = summary["virtual_points"]["engine"]
+    points = dict(summary["virtual_points"]["engine"])
+    assert 0.0 < points.pop("layout_check")["ratio"] < 1.0   # tests/test_vpt_layout.py
     assert sorted(points) == ["1", "2", "3"]
     for entry in points.values():
         values = [v for key, v in entry.items() if "consistency" in key]

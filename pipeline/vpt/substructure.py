@@ -122,17 +122,20 @@ def _renamed(frf: FRF, rename: Mapping[str, str], where: str, problems: list[str
         problems.append(f"{where}: {unknown} are not DoFs of the transformed FRF; its DoFs "
                         f"are {list(labels)}")
         return None
-    renamed = frf.relabel(rename)
-    for side in (renamed.outputs, renamed.inputs):
-        repeated = sorted({label for label in side if side.count(label) > 1})
+    for side in (frf.outputs, frf.inputs):
+        new = [rename.get(label, label) for label in side]
+        repeated = sorted({label for label in new if new.count(label) > 1})
         if repeated:
             problems.append(f"{where}: gives {repeated} to more than one DoF; each new label "
                             "must be unused")
             return None
-    return renamed
+    return frf.relabel(rename)
 
 
 def _check_options(options: LayoutCheck, where: str, problems: list[str]) -> None:
+    if where.startswith("reference"):
+        problems.append(f"{where}: applies to substructures (a reference is not coupled); "
+                        "remove it")
     if not options.level > 0:
         problems.append(f"{where}.level: the test-rig noise level must be > 0, got "
                         f"{options.level}")
@@ -153,9 +156,6 @@ def _layout(measured: FRF, geometry: Geometry, section: VirtualPoints, where: st
     too much to try or an axis the test rig cannot simulate."""
     counts = subset_count(geometry, section.weights)
     refused = []
-    if where.startswith("reference"):
-        refused.append(f"{where}.layout_check: applies to substructures (a reference is not "
-                       "coupled); remove it")
     if all(n == 1 for n in counts.values()):
         refused.append(f"{where}.layout_check: every VP has exactly as many channels and "
                        "impacts as DoFs, so it is its own minimal layout; add channels or "
