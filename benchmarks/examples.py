@@ -27,6 +27,7 @@ import sys
 import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -175,16 +176,38 @@ def _rig_files(runs: Mapping[str, Run]) -> str:
             f"component error of `lm-fbs` is {percent(float(per_line.median()))}.")
 
 
-def _virtual_points(runs: Mapping[str, Run]) -> str:
+def _layout_check(summary: dict) -> str:
+    """The layout checks of a run's VP substructures, as a sentence ("" without any)."""
+    parts = []
+    for name, block in summary["virtual_points"].items():
+        if "layout_check" not in block:
+            continue
+        check = block["layout_check"]
+        rows = {layout: [sum(len(vp[key]) for vp in entry["virtual_points"].values())
+                         for key in ("channels", "impacts")]
+                for layout, entry in check["layouts"].items()}
+        parts.append(
+            f"{name}'s layout check ({percent(check['noise']['level'])} test-rig noise, "
+            f"{check['noise']['averages']} averages, {check['trials']} trials): every VP "
+            f"channel and impact ({' + '.join(map(str, rows['over-determined']))}) gives "
+            f"{check['ratio']:.2g} times the median coupled error of the minimal layout "
+            f"({' + '.join(map(str, rows['minimal']))}; "
+            f"{check['layouts']['over-determined']['median_error']:.2g} against "
+            f"{check['layouts']['minimal']['median_error']:.2g})")
+    return "; " + "; ".join(parts) if parts else ""
+
+
+def _virtual_points(config: str, runs: Mapping[str, Run]) -> str:
     summary = runs["main"].summary
     errors = summary["max_relative_error"]
-    points = [vp for block in summary["virtual_points"].values() for vp in block.values()]
+    points = [vp for block in summary["virtual_points"].values()
+              for key, vp in block.items() if key != "layout_check"]
     departure = max(abs(1 - vp[key]) for vp in points for key in
                     ("min_overall_sensor_consistency", "min_overall_impact_consistency"))
     coupled = ", ".join(f"`{name}` {error(value)}" for name, value in errors.items())
-    return (f"`grcfbs run data/vpt_mounts.toml`: reference `{summary['reference']}`, {coupled}; "
+    return (f"`grcfbs run data/{config}`: reference `{summary['reference']}`, {coupled}; "
             f"every VP's minimum overall sensor and impact consistency departs from 1 by "
-            f"{error(departure)}; {len(summary['warnings'])} warnings.")
+            f"{error(departure)}{_layout_check(summary)}; {len(summary['warnings'])} warnings.")
 
 
 def _ranges(lines: list[float]) -> str:
@@ -253,7 +276,8 @@ EXAMPLES: dict[str, Example] = {
     "half_car_from_files": Example("half_car_from_files.toml", _from_files),
     "lumped_chain": Example("lumped_chain.toml", _lumped_chain),
     "rig_files": Example("rig_files.toml", _rig_files, companions={"model": "rig_model.toml"}),
-    "vpt_mounts": Example("vpt_mounts.toml", _virtual_points),
+    "vpt_mounts": Example("vpt_mounts.toml", partial(_virtual_points, "vpt_mounts.toml")),
+    "half_car_vpt": Example("half_car_vpt.toml", partial(_virtual_points, "half_car_vpt.toml")),
     "half_car_uncertainty": Example("half_car_uncertainty.toml", _uncertainty, timing=True),
     "half_car_noise": Example("half_car_noise.toml", _noise, timing=True, screenshot=True),
     "half_car_filtering": Example("half_car_filtering.toml", _variants_table, timing=True,

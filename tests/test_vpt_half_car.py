@@ -13,7 +13,6 @@ from pipeline.cli import main
 from pipeline.compare import relative_error
 from pipeline.coupling import couple
 from pipeline.frf import FRF
-from pipeline.io import read_frf
 from pipeline.models.half_car import body, car, suspension
 from pipeline.vpt import transform_substructure
 from pipeline.vpt.half_car import (CENTRE_SENSOR, FILES, frequency_axis, measured,

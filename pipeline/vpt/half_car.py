@@ -146,23 +146,11 @@ def paper_parameters() -> HalfCarParameters:
 
 def synthesize(out_dir: str | Path, *, noise: float = 0.0, seed: int = 0,
                overwrite: bool = False) -> list[Path]:
-    """Write the body measured beside its mounts: accelerance file and geometry tables.
+    """Write the body measured beside its mounts (:data:`FILES`, parameters "paper").
 
-    Parameters
-    ----------
-    out_dir : str or Path
-        Directory of the files (:data:`FILES`).
-    noise : float
-        Test-rig sensor noise level (noise RMS / response RMS); 0 writes the exact FRF.
-    seed : int
-        Seed of the simulated measurement.
-    overwrite : bool
-        Replace existing files.
-
-    Returns
-    -------
-    list of Path
-        The files written.
+    The arguments and the result are those of :func:`pipeline.vpt.synth.synthesize`:
+    ``noise`` is the test-rig sensor noise level (0: the exact FRF), ``seed`` seeds
+    the simulated measurement; returns the files written.
     """
     p = paper_parameters()
     frf = measured(p, frequency_axis(), rig=TestRig(noise) if noise > 0 else None,

@@ -30,6 +30,7 @@ from pipeline.config import LayoutCheck
 from pipeline.coupling import couple
 from pipeline.frf import FRF
 from pipeline.noise.models import TestRig
+from pipeline.registry import LM_FBS
 from pipeline.vpt.geometry import Geometry, Placement, VirtualPoint
 from pipeline.vpt.transform import Transformation, interface_modes, transformation
 
@@ -188,7 +189,8 @@ def _error(coupled: FRF, clean: FRF) -> float:
 
 def run_layout_check(plan: LayoutPlan, index: int, frfs: Sequence[FRF],
                      interfaces: Sequence[tuple[str, str]], outputs: Sequence[str],
-                     inputs: Sequence[str], **options: Any) -> LayoutResult:
+                     inputs: Sequence[str], *, method: str = LM_FBS, **options: Any
+                     ) -> LayoutResult:
     """Couple both layouts of substructure ``index`` over the seeded noisy trials.
 
     Trial ``t`` measures ``plan.measured`` with ``plan.rig()`` drawing from
@@ -207,17 +209,19 @@ def run_layout_check(plan: LayoutPlan, index: int, frfs: Sequence[FRF],
         The study's interface pairs.
     outputs, inputs : sequence of str
         The coupled DoFs compared.
+    method : str
+        Coupling method.
     **options
-        Further arguments of :func:`pipeline.coupling.couple` (``method``,
-        ``interface_compliance``, ``regularisation``).
+        Further arguments of :func:`pipeline.coupling.couple`
+        (``interface_compliance``, ``regularisation``).
 
     Returns
     -------
     LayoutResult
     """
     def coupled(parts: list[FRF]) -> FRF:
-        return couple(parts, interfaces, outputs=outputs, inputs=inputs, **options
-                      ).select(outputs, inputs)
+        return couple(parts, interfaces, method=method, outputs=outputs, inputs=inputs,
+                      **options).select(outputs, inputs)
     clean = coupled(list(frfs))
     rng = np.random.default_rng(plan.options.seed)
     rig = plan.rig()
@@ -230,7 +234,7 @@ def run_layout_check(plan: LayoutPlan, index: int, frfs: Sequence[FRF],
             vp_frf = transform.apply(noisy).relabel(plan.rename)
             errors[layout][trial] = _error(coupled([*frfs[:index], vp_frf, *frfs[index + 1:]]),
                                            clean)
-    return LayoutResult(plan, str(options.get("method", "lm-fbs")), errors)
+    return LayoutResult(plan, method, errors)
 
 
 __all__ = ["MAX_SUBSETS", "LayoutPlan", "LayoutResult", "minimal_geometry", "minimal_subset",
