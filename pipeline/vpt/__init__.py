@@ -8,8 +8,12 @@ rotations (and optionally flexible modes); coupling then happens at the VP DoFs.
 - :mod:`pipeline.vpt.transform`: ``R``, ``T_u``, ``T_f`` and ``Y_qm = T_u Y T_f^T``.
 - :mod:`pipeline.vpt.consistency`: overall and specific sensor/impact consistency.
 - :mod:`pipeline.vpt.synth`: a synthetic engine-on-mounts rig with its tables.
+- :mod:`pipeline.vpt.half_car`: the paper's car body measured through planar VPs.
+- :mod:`pipeline.vpt.layout`: over-determined against minimal layouts under rig noise.
+- :mod:`pipeline.vpt.substructure`: the ``vpt`` table of a study's file substructure.
 
-:func:`transform_substructure` is the one entry point a study calls.
+:func:`transform_substructure` transforms an FRF and rates its consistency; a study
+reaches it (and the layout check) through :mod:`pipeline.vpt.substructure`.
 """
 
 from __future__ import annotations
