@@ -118,7 +118,9 @@ def test_example_equals_the_exact_model_and_its_vps_are_consistent(example: Path
     assert 0.0 < check["ratio"] < 1.0
     html = (example / "report.html").read_text()
     assert "body: virtual point 1 (front mount)" in html
-    assert f"gives {check['ratio']:.3g} times the coupled error" in html
+    assert f"gives {check['ratio']:.3g} times the median coupled error" in html
+    assert "<td>VP 1: 101:+Z 103:+Z | 111:+Z 114:+Z; VP 2: 201:+Z 203:+Z | 211:+Z 214:+Z</td>" \
+        in html
 
 
 def _config(folder: Path, old: str, new: str) -> Path:

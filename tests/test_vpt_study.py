@@ -61,6 +61,7 @@ def test_example_couples_at_the_vps_to_the_exact_assembly(example: Path) -> None
     assert set(table["method"]) == {"lm-fbs", "jetmundsen-measured", "measured"}
     html = (example / "report.html").read_text()
     assert "<h2>Virtual points</h2>" in html
+    assert "Layout check of engine: over 8 simulated tests" in html
     for vp in (1, 2, 3):
         assert f"engine: virtual point {vp} (VP{vp}): overall and specific" in html
 

@@ -57,9 +57,12 @@ def _worst_row(name: str, point: PointConsistency) -> tuple[object, ...]:
 def _layout_rows(name: str, check: LayoutResult) -> list[tuple[object, ...]]:
     rows = []
     for layout in check.plan.layouts:
-        points = check.rows(layout).values()
-        rows.append((name, layout, sum(len(p["channels"]) for p in points),
-                     sum(len(p["impacts"]) for p in points), check.error(layout)))
+        points = check.rows(layout)
+        listed = "; ".join(f"VP {g}: {' '.join(p['channels'])} | {' '.join(p['impacts'])}"
+                           for g, p in points.items()) if layout == "minimal" else "all"
+        rows.append((name, layout, sum(len(p["channels"]) for p in points.values()),
+                     sum(len(p["impacts"]) for p in points.values()), check.error(layout),
+                     listed))
     return rows
 
 
@@ -67,15 +70,18 @@ def add_layout_checks(report: Report, checks: Mapping[str, LayoutResult]) -> Non
     """A sentence per checked substructure (its ratio) and a table of both layouts."""
     for name, check in checks.items():
         options = check.plan.options
-        verdict = "smaller" if check.ratio < 1 else "not smaller"
+        meaning = ("so the extra rows average noise out" if check.ratio < 1 else
+                   "so the extra rows do not reduce the error")
         report.add_text(
-            f"Layout check of {name}: with the simulated test rig ({options.level:g} sensor "
-            f"noise, {options.test_rig.averages} averages, {options.trials} trials, seed "
-            f"{options.seed}), coupling ({check.method}) with every channel and impact gives "
-            f"{check.ratio:.3g} times the coupled error of the minimal layout (per VP the "
-            f"best-conditioned channels and impacts, as many as its DoFs): {verdict}.")
+            f"Layout check of {name}: over {options.trials} simulated tests "
+            f"({100 * options.level:g} % test-rig sensor noise, {options.test_rig.averages} "
+            f"averages, seed {options.seed}), coupling ({check.method}) with every channel "
+            f"and impact gives {check.ratio:.3g} times the median coupled error of the "
+            f"minimal layout (per VP the best-conditioned channels and impacts, as many as "
+            f"its DoFs), {meaning}.")
     report.add_table(
-        ["substructure", "layout", "VP channels", "VP impacts", "median coupled error"],
+        ["substructure", "layout", "VP channels", "VP impacts", "median coupled error",
+         "rows (channels | impacts)"],
         [row for name, check in checks.items() for row in _layout_rows(name, check)],
         caption="median over trials of the median over lines of ||Y - Y_0||_F / ||Y_0||_F "
                 "over the coupled outputs and inputs, Y_0 the noise-free coupling")
