@@ -100,10 +100,11 @@ LAYOUT = "layout_check = { level = 0.02, trials = 8, seed = 1, test_rig = { aver
 
 
 @pytest.mark.parametrize("new, expected", [
-    ("layout_check = { level = 0.0, trials = 0, test_rig = { averages = 1 } }",
+    ('layout_check = { level = 0.0, trials = 0, test_rig = { averages = 1, window = "x" } }',
      ["substructures[0].vpt.layout_check.level: the test-rig noise level must be > 0",
       "substructures[0].vpt.layout_check.trials: need >= 1",
-      "substructures[0].vpt.layout_check.test_rig.averages: H1 needs >= 2"]),
+      "substructures[0].vpt.layout_check.test_rig.averages: H1 needs >= 2",
+      "substructures[0].vpt.layout_check.test_rig.window: 'x' is not a scipy.signal window"]),
     ("layout_check = { level = 0.02, draws = 3 }",
      ["substructures[0].vpt.layout_check.draws: unknown key"]),
 ], ids=["values", "unknown-key"])

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.signal
 
-from pipeline.config import NoiseCase, StudyConfig
+from pipeline.config import NoiseCase, StudyConfig, TestRigSection
 from pipeline import registry
 from pipeline.noise.models import MODEL_CLASSES
 from pipeline.noise.variants import check_variants
@@ -41,14 +41,14 @@ def _check_case(case: NoiseCase, path: str, substructures: Sequence[str],
             problems.append(f"{path}.substructures[{i}]: unknown substructure {name!r}; "
                             f"substructures are {list(substructures)}")
     if case.test_rig is not None:
-        _check_test_rig(case, f"{path}.test_rig", problems)
+        if "test-rig" not in case.models:
+            problems.append(f"{path}.test_rig: settings for a case without the 'test-rig' "
+                            "model; add 'test-rig' to models or remove the table")
+        check_test_rig(case.test_rig, f"{path}.test_rig", problems)
 
 
-def _check_test_rig(case: NoiseCase, path: str, problems: list[str]) -> None:
-    rig = case.test_rig
-    if "test-rig" not in case.models:
-        problems.append(f"{path}: settings for a case without the 'test-rig' model; add "
-                        "'test-rig' to models or remove the table")
+def check_test_rig(rig: TestRigSection, path: str, problems: list[str]) -> None:
+    """Append the problems of a ``test_rig`` table (averages, overlap, window) at ``path``."""
     if rig.averages < 2:
         problems.append(f"{path}.averages: H1 needs >= 2 Welch segments, got {rig.averages}")
     if not 0 <= rig.overlap < 1:

@@ -25,6 +25,7 @@ from pipeline.coupling import Bushing
 from pipeline.errors import PipelineError
 from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure
+from pipeline.noise.checks import check_test_rig
 from pipeline.registry import LM_FBS
 from pipeline.vpt import Geometry, PointConsistency, load_geometry, transform_substructure
 from pipeline.vpt.layout import MAX_SUBSETS, LayoutPlan, LayoutResult, run_layout_check, \
@@ -141,13 +142,7 @@ def _check_options(options: LayoutCheck, where: str, problems: list[str]) -> Non
                         f"{options.level}")
     if options.trials < 1:
         problems.append(f"{where}.trials: need >= 1 simulated test, got {options.trials}")
-    rig = options.test_rig
-    if rig.averages < 2:
-        problems.append(f"{where}.test_rig.averages: H1 needs >= 2 Welch segments, got "
-                        f"{rig.averages}")
-    if not 0 <= rig.overlap < 1:
-        problems.append(f"{where}.test_rig.overlap: must satisfy 0 <= overlap < 1, got "
-                        f"{rig.overlap}")
+    check_test_rig(options.test_rig, f"{where}.test_rig", problems)
 
 
 def _layout(measured: FRF, geometry: Geometry, section: VirtualPoints, where: str,
