@@ -67,13 +67,19 @@ def minimal_subset(placements: Sequence[Placement], point: VirtualPoint,
     return tuple(placements[i] for i in best)
 
 
+def _weighted(geometry: Geometry, point: VirtualPoint, axis: str,
+              weights: Mapping[str, float]) -> list[Placement]:
+    """A VP's channels (``axis="output"``) or impacts with weight > 0 (default 1)."""
+    return [p for p in geometry.members(point, axis) if weights.get(p.label, 1.0) > 0]
+
+
 def subset_count(geometry: Geometry, weights: Mapping[str, float]) -> dict[str, int]:
     """Candidate subsets :func:`minimal_subset` would try, per ``"VP <g> channels"`` etc."""
     counts = {}
     for point in geometry.points:
         for axis, names, kind in (("output", point.responses, "channels"),
                                   ("input", point.loads, "impacts")):
-            used = [p for p in geometry.members(point, axis) if weights.get(p.label, 1.0) > 0]
+            used = _weighted(geometry, point, axis, weights)
             counts[f"VP {point.grouping} {kind}"] = math.comb(len(used), len(names))
     return counts
 
@@ -84,7 +90,7 @@ def minimal_geometry(geometry: Geometry, weights: Mapping[str, float]) -> Geomet
     kept: set[str] = set()
     for point in geometry.points:
         for axis, names in (("output", point.responses), ("input", point.loads)):
-            used = [p for p in geometry.members(point, axis) if weights.get(p.label, 1.0) > 0]
+            used = _weighted(geometry, point, axis, weights)
             kept |= {p.label for p in minimal_subset(used, point, VirtualPoint.modes(names))}
 
     def keep(rows: tuple[Placement, ...]) -> tuple[Placement, ...]:
