@@ -50,7 +50,8 @@ def test_example_couples_at_the_vps_to_the_exact_assembly(example: Path) -> None
     assert max(summary["max_relative_error"].values()) <= 1e-8
     assert summary["warnings"] == []
     assert str(DATA / "vpt_mounts" / "channels.csv") in summary["inputs"]
-    points = summary["virtual_points"]["engine"]
+    points = dict(summary["virtual_points"]["engine"])
+    assert 0.0 < points.pop("layout_check")["ratio"] < 1.0   # tests/test_vpt_layout.py
     assert sorted(points) == ["1", "2", "3"]
     for entry in points.values():
         values = [v for key, v in entry.items() if "consistency" in key]
@@ -60,6 +61,7 @@ def test_example_couples_at_the_vps_to_the_exact_assembly(example: Path) -> None
     assert set(table["method"]) == {"lm-fbs", "jetmundsen-measured", "measured"}
     html = (example / "report.html").read_text()
     assert "<h2>Virtual points</h2>" in html
+    assert "Layout check of engine: over 8 simulated tests" in html
     for vp in (1, 2, 3):
         assert f"engine: virtual point {vp} (VP{vp}): overall and specific" in html
 
