@@ -161,10 +161,8 @@ class Substructure(FileSource):
     model: ModelName | None = _doc("analytic module: a half-car module, lumped, matrices or "
                                    "modal (give model, file or files)", None)
     masses: dict[str, float] = _doc("lumped: point masses by DoF, kg", {})
-    springs: tuple[tuple[str, str, float], ...] = _doc(
-        "lumped: [dof_a, dof_b or 'ground', N/m]", ())
-    dampers: tuple[tuple[str, str, float], ...] = _doc(
-        "lumped: [dof_a, dof_b or 'ground', N s/m]", ())
+    springs: tuple[tuple[str, str, float], ...] = _doc("lumped: [dof_a, dof_b or 'ground', N/m]", ())
+    dampers: tuple[tuple[str, str, float], ...] = _doc("lumped: [dof_a, dof_b or 'ground', N s/m]", ())
     rigid_bars: tuple[RigidBar, ...] = _doc("lumped: rigid bars in heave and pitch", ())
     torsional_springs: tuple[TorsionalSpring, ...] = _doc("lumped: torsional springs", ())
     rayleigh: tuple[float, float] | None = _doc(
@@ -177,8 +175,7 @@ class Substructure(FileSource):
                                  ".mtx; an .npz may hold them as 'dofs')", ())
     modes: int = _doc("matrices: FRF by modal synthesis of the lowest N modes (sparse "
                       "eigensolver; 0 = dense solve per line)", 0)
-    frequencies_hz: tuple[float, ...] = _doc("modal: undamped natural frequency per mode, Hz",
-                                             ())
+    frequencies_hz: tuple[float, ...] = _doc("modal: undamped natural frequency per mode, Hz", ())
     damping_ratios: tuple[float, ...] = _doc("modal: viscous damping ratio per mode", ())
     shapes: dict[str, tuple[float, ...]] = _doc(
         "modal: mass-normalised mode shapes, {dof = [one value per mode]}", {})
@@ -193,6 +190,8 @@ class Substructure(FileSource):
     uncertainty: SubstructureUncertainty | None = _doc(
         "per-line uncertainty of the FRF, propagated to the lm-fbs result (without it an "
         "analytic substructure is exact)", None)
+    remove: bool = _doc("decouple it (e.g. a fixture measured with the assembly): its receptance "
+                        "enters negated, -Y; pairs: [assembly DoF, its DoF]", False)
 
 
 @dataclass(frozen=True)
@@ -224,7 +223,7 @@ class ReferenceSection(FileSource):
 
     model: ReferenceModel | None = _doc(
         "half-car (the paper's 4-DoF model) or assembled (the primal assembly of the analytic "
-        "substructures); or give file/files: a measured assembly", None)
+        "substructures, removed ones subtracted); or give file/files: a measured assembly", None)
     methods: tuple[ReferenceMethod, ...] = _doc(
         "reference methods", ("direct", "determinant", "modal-complex", "modal-real"))
     modal_modes: int = _doc("modes kept in modal superposition (0 = all)", 0)

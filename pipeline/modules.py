@@ -26,7 +26,7 @@ from pipeline.models.modal import ModalModel, read_modes_csv
 
 Module = LumpedModel | MatrixModel | ModalModel
 
-#: The keys each kind of source uses, besides name, model, rename and uncertainty.
+#: The keys each kind of source uses, besides name, model, rename, uncertainty and remove.
 SOURCE_KEYS: Mapping[str, tuple[str, ...]] = {
     "half-car": (),
     "lumped": ("masses", "springs", "dampers", "rigid_bars", "torsional_springs", "rayleigh",
@@ -36,7 +36,7 @@ SOURCE_KEYS: Mapping[str, tuple[str, ...]] = {
               "residual_flexibility", "residual_inertia"),
     "file": ("file", "files", "read", "kind", "units", "resample", "vpt"),
 }
-_ALWAYS = ("name", "model", "rename", "uncertainty")
+_ALWAYS = ("name", "model", "rename", "uncertainty", "remove")
 
 
 def source_kind(substructure: Substructure) -> str:

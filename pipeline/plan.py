@@ -23,6 +23,7 @@ from pipeline.config import (HALF_CAR_MODELS, FileSource, FrequencySection, Refe
                              ReportSection, StudyConfig)
 from pipeline.coupling import Bushing
 from pipeline.coupling.regularise import solve_interface
+from pipeline.decoupling import check_removal, removed_names, subtracted
 from pipeline.errors import ConfigError, DimensionError
 from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure, measured, read_source
@@ -71,6 +72,9 @@ class Plan:
     virtual_points : mapping of str to tuple of PointConsistency
         Consistency of each VP, by the name of the substructure measured through
         them (``vpt``), the measured reference's under :data:`REFERENCE_VPS`.
+    removed : tuple of str
+        Names of the substructures decoupled (``remove = true``): their
+        receptance enters the coupling negated (:mod:`pipeline.decoupling`).
     """
 
     config: StudyConfig
@@ -87,6 +91,7 @@ class Plan:
     uncertainty: UncertaintyPlan | None = None
     virtual_points: Mapping[str, tuple[PointConsistency, ...]] = dataclasses.field(
         default_factory=dict)
+    removed: tuple[str, ...] = ()
 
     @property
     def reference(self) -> str | None:
@@ -252,9 +257,11 @@ def _kept(config: StudyConfig) -> dict[str, str]:
 
 
 def coupled_dofs(config: StudyConfig, built: list[Source]) -> tuple[str, ...]:
-    """The DoFs of the coupled results: every DoF but the second of each rigid pair."""
+    """The DoFs of the coupled results: every DoF but the second of each rigid pair and
+    those of the removed substructures (``built``: one per config entry, in order)."""
     kept = _kept(config)
-    return tuple(dict.fromkeys(kept.get(d, d) for model in built for d in model.dofs))
+    return tuple(dict.fromkeys(kept.get(d, d) for s, model in zip(config.substructures, built)
+                               if not s.remove for d in model.dofs))
 
 
 def coupled_sides(dofs: tuple[str, ...], built: Sequence[Source]
@@ -278,13 +285,14 @@ def default_components(config: StudyConfig, built: list[Source], dofs: tuple[str
     """The driving point of each interface, then one transfer path per substructure pair.
 
     A transfer path goes from the first DoF of one substructure that is not on an
-    interface (else its first DoF) to that of the other.
+    interface (else its first DoF) to that of the other; removed substructures
+    have none.
     """
     kept = _kept(config)
     on_interface = {d for pair in config.coupling.interfaces for d in pair}
     driving = [(kept.get(a, a),) * 2 for a, _ in config.coupling.interfaces]
     own = []
-    for model in built:
+    for model in (m for s, m in zip(config.substructures, built) if not s.remove):
         labels = [kept.get(d, d) for d in model.dofs]
         inner = [kept.get(d, d) for d in model.dofs if d not in on_interface]
         own.append((inner or labels)[0])
@@ -312,8 +320,10 @@ def _reference_keys(section: ReferenceSection, problems: list[str]) -> None:
                                 "reference), not to a measured file; remove it")
 
 
-def _assembled(config: StudyConfig, built: list[Source], problems: list[str]
-               ) -> AssembledModel | None:
+def _assembled(config: StudyConfig, built: list[Source], dofs: tuple[str, ...],
+               problems: list[str]) -> AssembledModel | None:
+    """The primal assembly of the analytic substructures, removed ones subtracted, on
+    the coupled result's ``dofs``."""
     files = [f"substructures[{i}] ({s.name!r})" for i, s in enumerate(config.substructures)
              if source_kind(s) == "file"]
     if files:
@@ -329,17 +339,30 @@ def _assembled(config: StudyConfig, built: list[Source], problems: list[str]
         return None
     flexible = {b.pair: Bushing(b.stiffness, b.damping, b.mass)
                 for b in config.coupling.compliance}
-    return assemble(built, config.coupling.interfaces, flexible)
+    if not any(s.remove for s in config.substructures):
+        return assemble(built, config.coupling.interfaces, flexible)
+    signed = [subtracted(m, f"substructures[{i}]", problems) if s.remove else m
+              for i, (s, m) in enumerate(zip(config.substructures, built))]
+    if None in signed:
+        return None
+    whole = assemble(signed, config.coupling.interfaces, flexible)
+    rows = [whole.dofs.index(d) for d in dofs]
+    output = np.eye(len(whole.dofs))[rows] if whole.output is None else whole.output[rows]
+    return AssembledModel(whole.model, dofs, output)
 
 
-def _check_methods(section: ReferenceSection, truth: AssembledModel, problems: list[str]
-                   ) -> None:
+def _check_methods(section: ReferenceSection, truth: AssembledModel, removes: bool,
+                   problems: list[str]) -> None:
     n = len(truth.model.dofs)
     if "determinant" in section.methods and n > DETERMINANT_MAX_DOFS:
         problems.append(f"reference.methods: determinant costs n^5 per line; the assembly has "
                         f"{n} coordinates (limit {DETERMINANT_MAX_DOFS}); remove it")
     modal = [m for m in section.methods if m.startswith("modal")]
-    if modal and truth.model.structural is not None:
+    if modal and removes:
+        problems.append(f"reference.methods: {modal} need a positive-definite mass matrix, and "
+                        "a removed substructure enters the assembly with -M; keep "
+                        "methods = [\"direct\"] (and determinant)")
+    elif modal and truth.model.structural is not None:
         problems.append(f"reference.methods: {modal} assume viscous damping, and a substructure "
                         "has a loss_factor; keep direct (and determinant)")
     if not 0 <= section.modal_modes <= n:
@@ -366,7 +389,7 @@ def _reference(config: StudyConfig, built: list[Source], parameters: HalfCarPara
         car = MODULES["half-car"](parameters.with_dummy_mass(0.0))
         truth = AssembledModel(car, car.dofs)
     elif section.model == "assembled":
-        truth = _assembled(config, built, problems)
+        truth = _assembled(config, built, dofs, problems)
     else:
         found = read_source(section, config, "reference", problems)
         if found is None or not frequency.size:
@@ -384,7 +407,7 @@ def _reference(config: StudyConfig, built: list[Source], parameters: HalfCarPara
                                 "with reference.rename")
         return None, reference
     if truth is not None:
-        _check_methods(section, truth, problems)
+        _check_methods(section, truth, any(s.remove for s in config.substructures), problems)
     return truth, None
 
 
@@ -420,6 +443,7 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
         return None
     _check_labels(config, built, problems)
     _check_regularisation(config, problems)
+    check_removal(config, built, problems)
     dofs = coupled_dofs(config, built)
     truth, reference = _reference(config, built, parameters, frequency, dofs, problems,
                                   virtual_points)
@@ -447,7 +471,8 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
     files += tuple(config.resolve(name) for s in config.substructures
                    if s.uncertainty is not None for name in s.uncertainty.files)
     return Plan(config, frequency, tuple(built), dofs, tuple(components), truth, reference,
-                parameters, parameters_path, dummy, files, uncertainty, virtual_points)
+                parameters, parameters_path, dummy, files, uncertainty, virtual_points,
+                removed_names(config))
 
 
 def prepare(config: StudyConfig) -> Plan:

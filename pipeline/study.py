@@ -18,6 +18,7 @@ from pipeline.compute import Backend, open_backend
 from pipeline.config import StudyConfig, load_config
 from pipeline.coupling import couple, decouple, point_masses
 from pipeline.coupling.assembly import Assembly
+from pipeline.decoupling import signed
 from pipeline.frf import FRF
 from pipeline.noise.problem import noise_problem
 from pipeline.noise.study import noise_table, run_noise_study
@@ -55,7 +56,8 @@ def _references(plan: Plan, timings: dict[str, float]
             if method != "direct":
                 references[method] = solve(plan.truth, method, plan.frequency,
                                                       n_modes=n_modes)
-        return references, assembly_modes(plan.truth.model)
+        # a subtracted part's coordinates add its fixed-interface modes: no modes then
+        return references, None if plan.removed else assembly_modes(plan.truth.model)
 
 
 def _couple(plan: Plan, frfs: list[FRF], exact: FRF | None, timings: dict[str, float]
@@ -67,6 +69,7 @@ def _couple(plan: Plan, frfs: list[FRF], exact: FRF | None, timings: dict[str, f
     has_dummy = plan.parameters is not None and plan.parameters.m_d > 0 and bool(
         plan.dummy_mass_dofs)
     coupled, dummy_error = {}, {}
+    frfs = signed(frfs, [s.name for s in config.substructures], plan.removed)
     with timed(timings, "couple"):
         for method in config.coupling.methods:
             result = couple(frfs, config.coupling.interfaces, method=method,
@@ -87,6 +90,7 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
 
     Substructures with an uncertainty are coupled as measured (a test-rig substructure:
     its simulated measurement), and the lm-fbs result gets its first-order std.
+    Removed substructures (``remove = true``) are coupled with their receptance negated.
 
     The noise study's tasks run on ``backend`` (default: in this process).  Its
     exact curve is the analytic reference where there is one, else the coupling
