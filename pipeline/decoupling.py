@@ -70,6 +70,7 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
         problems.append("substructures: every substructure has remove = true; keep the one "
                         "they are removed from (remove = false, the default)")
     interfaces = config.coupling.interfaces
+    subtracted_dofs = {d for i in removed for d in built[i].dofs}
     for i in removed:
         where, dofs = f"substructures[{i}]", set(built[i].dofs)
         if not any(dofs & set(pair) for pair in interfaces):
@@ -77,7 +78,7 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
                             f"{config.substructures[i].name!r}; pair the assembly's DoF with "
                             f"its DoF, e.g. [\"<assembly DoF>\", {built[i].dofs[0]!r}]")
         for k, (first, second) in enumerate(interfaces):
-            if first in dofs and second not in dofs:
+            if first in dofs and second not in subtracted_dofs:
                 problems.append(f"coupling.interfaces[{k}]: {first!r} is a DoF of removed "
                                 f"{where}; name the assembly's DoF first: "
                                 f"[{second!r}, {first!r}] (the result keeps the first label)")

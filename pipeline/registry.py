@@ -22,6 +22,14 @@ one message derived from the capabilities below.
 ``primal``
     Impedance coupling: invert each substructure, assemble, invert back; needs the
     full square receptance of every substructure.
+
+Every method also decouples: a removed substructure (a study's ``remove = true``,
+:mod:`pipeline.decoupling`) enters as the block ``-Y``.  The dual formula is
+exact for any signs of the blocks (``B Y B^T`` becomes ``Y_assembly - Y_removed``
+at the interface); the transposed row block of ``jetmundsen`` is ``-(Y B^T)^T``,
+as valid as in coupling (reciprocal data); primal assembles ``(-Y)^-1 = -Z``,
+which cancels the removed part's impedance in the assembly's.  So no capability
+below limits decoupling.
 """
 
 from __future__ import annotations

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import json
-import shutil
-import warnings
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -13,10 +12,11 @@ import pytest
 from pipeline import registry
 from pipeline.cli import main as grcfbs
 from pipeline.compare import relative_error
-from pipeline.errors import ConfigError, IllConditionedInterfaceWarning
+from pipeline.errors import IllConditionedInterfaceWarning
 from pipeline.io import read_frf, write_frf
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
 from pipeline.study import run_study
+from pipeline.vpt.synth_decoupling import FILES, synthesize
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,18 +36,28 @@ def chain(prefix: str, n: int, rng: np.random.Generator, *, grounded: bool) -> d
             "dampers": [(a, b, float(rng.uniform(5.0, 50.0))) for a, b in links]}
 
 
-def lumped(parts: list[dict], merge: dict[str, str], name: str) -> LumpedModel:
-    """The primal assembly of chains, each DoF in ``merge`` taking its target's label."""
-    label = lambda d: merge.get(d, d)  # noqa: E731
-    dofs = list(dict.fromkeys(label(d) for part in parts for d in part["masses"]))
-    builder = LumpedBuilder(dofs, name=name)
+def merged(parts: list[dict], merge: dict[str, str]) -> dict:
+    """Chains joined into one, each DoF in ``merge`` taking its target's label."""
+    def label(dof: str) -> str:
+        return merge.get(dof, dof)
+    masses: dict[str, float] = {}
     for part in parts:
         for dof, mass in part["masses"].items():
-            builder.mass(label(dof), mass)
-        for a, b, k in part["springs"]:
-            builder.spring(label(a), None if b == "ground" else label(b), k)
-        for a, b, c in part["dampers"]:
-            builder.damper(label(a), None if b == "ground" else label(b), c)
+            masses[label(dof)] = masses.get(label(dof), 0.0) + mass
+    return {"masses": masses, **{key: [(label(a), b if b == "ground" else label(b), v)
+                                       for part in parts for a, b, v in part[key]]
+                                 for key in ("springs", "dampers")}}
+
+
+def lumped(part: dict, name: str) -> LumpedModel:
+    """The chain's model, built here (not by the study's module code)."""
+    builder = LumpedBuilder(list(part["masses"]), name=name)
+    for dof, mass in part["masses"].items():
+        builder.mass(dof, mass)
+    for a, b, k in part["springs"]:
+        builder.spring(a, None if b == "ground" else b, k)
+    for a, b, c in part["dampers"]:
+        builder.damper(a, None if b == "ground" else b, c)
     return builder.build()
 
 
@@ -91,22 +101,161 @@ def chains(request, tmp_path):
     tip = list(a["masses"])[-1]
     merge = {d: ("ab" + d[1:] if d != "b1" else tip) for d in b["masses"]}
     frequency = np.linspace(1.0, 60.0, LINES)
-    write_frf(lumped([a, b], merge, "assembly").frf(frequency), tmp_path / "assembly.parquet")
-    remaining = lumped([a], {}, "remaining").frf(frequency)
+    assembly = merged([a, b], merge)
+    write_frf(lumped(assembly, "assembly").frf(frequency), tmp_path / "assembly.parquet")
+    remaining = lumped(a, "remaining").frf(frequency)
     write_frf(remaining, tmp_path / "remaining.parquet")
     removed = {"name": "B", "model": "lumped", "remove": True, **b}
-    return {"a": a, "b": b, "tip": tip, "removed": removed, "remaining": remaining,
-            "frequency": frequency, "dir": tmp_path}
+    return {"assembly": assembly, "tip": tip, "removed": removed, "remaining": remaining,
+            "dir": tmp_path}
+
+
+def file_study(chains: dict, name: str = "study.toml", interfaces=None, methods=None,
+               substructures=None, extra: str = "") -> Path:
+    """The assembly file minus chain B, validated against A's own FRF."""
+    return write_study(
+        chains["dir"] / name,
+        substructures or [{"name": "assembly", "file": "assembly.parquet"}, chains["removed"]],
+        interfaces or [[chains["tip"], "b1"]], methods or list(registry.coupling_method_names()),
+        {"file": "remaining.parquet"}, extra)
 
 
 def test_decoupling_a_chain_from_its_measured_assembly_recovers_the_other(chains):
-    path = write_study(chains["dir"] / "study.toml",
-                       [{"name": "assembly", "file": "assembly.parquet"}, chains["removed"]],
-                       [[chains["tip"], "b1"]], list(registry.coupling_method_names()),
-                       {"file": "remaining.parquet"})
-    result = run_study(path)
+    """Every method subtracts B from the assembly's FRF: A's own FRF, to 1e-10."""
+    result = run_study(file_study(chains))
     truth = chains["remaining"]
+    assert set(result.coupled) == set(registry.coupling_method_names())
     for method, coupled in result.coupled.items():
-        assert set(truth.outputs) <= set(coupled.outputs)
         assert relative_error(coupled, truth).max() < 1e-10, method
-    assert not any(d.startswith("b") for d in result.plan.dofs)
+        assert result.errors[method].max() < 1e-10
+    assert not any(d.startswith("b") for d in result.plan.dofs)  # B's DoFs are gone
+    assert result.plan.removed == ("B",)
+
+
+def test_without_remove_the_same_study_adds_the_chain_instead(chains):
+    """The check above can fail: coupling B again (remove = false) is far from A."""
+    added = {**chains["removed"], "remove": False}
+    result = run_study(file_study(chains, substructures=[
+        {"name": "assembly", "file": "assembly.parquet"}, added], methods=["lm-fbs"]))
+    assert result.errors["lm-fbs"].max() > 1e-2
+
+
+def test_assembled_reference_subtracts_the_removed_matrices(chains):
+    """All analytic: the signed primal assembly is the truth, and at A's DoFs it is A."""
+    assembly = {"name": "assembly", "model": "lumped", **chains["assembly"]}
+    path = write_study(chains["dir"] / "analytic.toml", [assembly, chains["removed"]],
+                       [[chains["tip"], "b1"]], list(registry.coupling_method_names()),
+                       {"model": "assembled", "methods": ["direct", "determinant"]})
+    result = run_study(path)
+    assert result.plan.reference == "direct"
+    truth = chains["remaining"]
+    for name, frf in {**result.coupled, **result.references}.items():
+        assert relative_error(frf, truth).max() < 1e-10, name
+    for method in result.coupled:
+        assert result.errors[method].max() < 1e-10, method
+    assert result.modes is None  # the subtracted coordinates have no physical modes
+
+
+def test_the_vp_example_decouples_the_frame_to_the_engine_side(tmp_path):
+    out = tmp_path / "out"
+    with pytest.warns(IllConditionedInterfaceWarning):
+        result = run_study(EXAMPLE, out)
+    tolerance = tomllib.loads(EXAMPLE.read_text())["report"]["tolerance"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reference"] == "measured"
+    assert set(summary["max_relative_error"]) == {"lm-fbs", "jetmundsen-measured"}
+    assert max(summary["max_relative_error"].values()) < tolerance
+    assert all(v["passed"] for v in summary["verdict"]["methods"].values())
+    assert (out / "report.html").is_file()
+    truth = result.references["measured"]
+    translational = [i for i, d in enumerate(truth.inputs) if "R" not in d]
+    for method, coupled in result.coupled.items():
+        error = result.errors[method]
+        condition = coupled.metadata["interface_condition_number"]
+        assert np.all(error.max(axis=(1, 2)) < 1e-13 * condition)  # rounding x condition
+        rows = [i for i, d in enumerate(truth.outputs) if "R" not in d]
+        assert error[:, rows][:, :, translational].max() < 1e-8
+    assert "frame" not in {d.split(":")[0] for d in result.plan.dofs}
+    assert not any(d.startswith(("11:", "14:")) for d in result.plan.dofs)
+
+
+def test_the_vp_example_reference_is_not_the_assembly(tmp_path):
+    """The engine side differs from the assembly at the VPs: the frame really is removed."""
+    data = ROOT / "data" / "vpt_decoupling"
+    truth = read_frf(data / FILES["truth"])
+    labels = ["600:+Z"], ["700:+Z"]
+    assembly = read_frf(data / FILES["assembly"]).select(*labels)
+    assert relative_error(assembly, truth.select(*labels)).max() > 0.1
+
+
+def test_shipped_decoupling_files_are_what_the_generator_writes(tmp_path):
+    for path in synthesize(tmp_path):
+        shipped = read_frf(ROOT / "data" / "vpt_decoupling" / path.name)
+        written = read_frf(path)
+        assert (shipped.outputs, shipped.inputs) == (written.outputs, written.inputs)
+        np.testing.assert_array_equal(shipped.values, written.values)
+
+
+def test_removed_modal_methods_and_files_refuse_the_assembled_reference(chains, capsys):
+    """The signed assembly has -M (no modal reference) and needs every part analytic."""
+    assembly = {"name": "assembly", "model": "lumped", **chains["assembly"]}
+    analytic = write_study(chains["dir"] / "modal.toml", [assembly, chains["removed"]],
+                           [[chains["tip"], "b1"]], ["lm-fbs"], {"model": "assembled"})
+    measured = write_study(chains["dir"] / "file.toml",
+                           [{"name": "assembly", "file": "assembly.parquet"},
+                            chains["removed"]], [[chains["tip"], "b1"]], ["lm-fbs"],
+                           {"model": "assembled", "methods": ["direct"]})
+    for path, key in ((analytic, "reference.methods: ['modal-complex', 'modal-real'] need "
+                                 "a positive-definite mass matrix"),
+                      (measured, "reference.model: 'assembled' needs every substructure "
+                                 "analytic")):
+        out = chains["dir"] / f"out-{path.stem}"
+        assert grcfbs(["run", str(path), "--out", str(out)]) == 2
+        assert key in capsys.readouterr().err
+        assert not out.exists()
+
+
+BAD = {
+    "every substructure removed": (
+        {"assembly": {"remove": True}},
+        "substructures: every substructure has remove = true"),
+    "no pair names the removed part": (
+        {"interfaces": "inside the assembly"}, "substructures[1].remove: no pair of "
+                                        "coupling.interfaces names a DoF of 'B'"),
+    "removed DoF first": (
+        {"interfaces": "reversed"}, "coupling.interfaces[0]: 'b1' is a DoF of removed "
+                                    "substructures[1]; name the assembly's DoF first"),
+    "bushing on a removed pair": (
+        {"extra": "[[coupling.compliance]]\npair = [{tip}, \"b1\"]\nstiffness = 1e5\n"},
+        "coupling.compliance[0].pair: [{tip_label}, 'b1'] joins removed substructures[1]"),
+    "noise study": (
+        {"extra": "[noise]\nseed = 1\n[[noise.cases]]\nmodels = [\"proportional\"]\n"
+                  "levels = [0.01]\n"},
+        "noise: a study that removes substructures[1] has no noise study"),
+    "uncertainty": (
+        {"removed": {"uncertainty": {"source": "test-rig", "level": 0.01, "seed": 1,
+                                     "averages": 8}}},
+        "substructures[1].uncertainty: a study that removes substructures[1] propagates no "
+        "uncertainty"),
+    "not a bool": (
+        {"removed": {"remove": "yes"}}, "substructures[1].remove: expected bool, got str"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_decoupling_configs_exit_2_naming_the_key_and_write_nothing(case, chains,
+                                                                         capsys):
+    change, message = BAD[case]
+    tip = chains["tip"]
+    assembly = {"name": "assembly", "file": "assembly.parquet", **change.get("assembly", {})}
+    removed = {**chains["removed"], **change.get("removed", {})}
+    interfaces = {"reversed": [["b1", tip]], "inside the assembly": [["a1", "a2"]],
+                  None: None}[change.get("interfaces")]
+    extra = change.get("extra", "").replace("{tip}", json.dumps(tip))
+    path = file_study(chains, substructures=[assembly, removed], interfaces=interfaces,
+                      methods=["lm-fbs"], extra="\n" + extra)
+    out = chains["dir"] / "out"
+    assert grcfbs(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message.replace("{tip_label}", repr(tip)) in err, err
+    assert not out.exists()
