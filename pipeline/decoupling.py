@@ -35,19 +35,16 @@ def removed_names(config: StudyConfig) -> tuple[str, ...]:
     return tuple(s.name for s in config.substructures if s.remove)
 
 
-def signed(frfs: Sequence[FRF], names: Sequence[str], removed: Sequence[str]) -> list[FRF]:
+def signed(frfs: Sequence[FRF], config: StudyConfig) -> list[FRF]:
     """The substructure receptances as coupled: ``-Y`` for each removed one.
 
     Parameters
     ----------
     frfs : sequence of FRF
-        Receptances (m/N), one per substructure, shape (n_freq, n_out_s, n_in_s).
-    names : sequence of str
-        Substructure name of each FRF.
-    removed : sequence of str
-        Names of the removed substructures.
+        Receptances (m/N), one per ``config.substructures`` entry, in order, each
+        shape (n_freq, n_out_s, n_in_s).
     """
-    return [-frf if name in removed else frf for frf, name in zip(frfs, names)]
+    return [-frf if s.remove else frf for frf, s in zip(frfs, config.substructures)]
 
 
 def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[str]) -> None:

@@ -69,7 +69,7 @@ def _couple(plan: Plan, frfs: list[FRF], exact: FRF | None, timings: dict[str, f
     has_dummy = plan.parameters is not None and plan.parameters.m_d > 0 and bool(
         plan.dummy_mass_dofs)
     coupled, dummy_error = {}, {}
-    frfs = signed(frfs, [s.name for s in config.substructures], plan.removed)
+    frfs = signed(frfs, config)
     with timed(timings, "couple"):
         for method in config.coupling.methods:
             result = couple(frfs, config.coupling.interfaces, method=method,

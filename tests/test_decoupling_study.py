@@ -106,7 +106,7 @@ def chains(request, tmp_path):
     remaining = lumped(a, "remaining").frf(frequency)
     write_frf(remaining, tmp_path / "remaining.parquet")
     removed = {"name": "B", "model": "lumped", "remove": True, **b}
-    return {"assembly": assembly, "tip": tip, "removed": removed, "remaining": remaining,
+    return {"a": a, "assembly": assembly, "tip": tip, "removed": removed, "remaining": remaining,
             "dir": tmp_path}
 
 
@@ -130,6 +130,32 @@ def test_decoupling_a_chain_from_its_measured_assembly_recovers_the_other(chains
         assert result.errors[method].max() < 1e-10
     assert not any(d.startswith("b") for d in result.plan.dofs)  # B's DoFs are gone
     assert result.plan.removed == ("B",)
+
+
+def test_a_removed_part_read_from_a_file_decouples_the_same(chains):
+    """Any source can be removed: B's FRF from a file, the assembly analytic."""
+    removed = chains["removed"]
+    model = lumped({key: removed[key] for key in ("masses", "springs", "dampers")}, "B")
+    write_frf(model.frf(chains["remaining"].frequency), chains["dir"] / "b.parquet")
+    assembly = {"name": "assembly", "model": "lumped", **chains["assembly"]}
+    result = run_study(file_study(chains, substructures=[
+        assembly, {"name": "B", "file": "b.parquet", "remove": True}]))
+    for method in result.coupled:
+        assert result.errors[method].max() < 1e-10, method
+
+
+def test_one_study_removes_one_chain_and_couples_another(chains):
+    """Assembly file - B + C (on a1): A and C assembled here, by every method."""
+    rng = np.random.default_rng(7)
+    c = chain("c", 3, rng, grounded=False)
+    frequency = chains["remaining"].frequency
+    write_frf(lumped(merged([chains["a"], c], {"c1": "a1"}), "A+C").frf(frequency),
+              chains["dir"] / "remaining.parquet", overwrite=True)
+    result = run_study(file_study(chains, substructures=[
+        {"name": "assembly", "file": "assembly.parquet"}, chains["removed"],
+        {"name": "C", "model": "lumped", **c}], interfaces=[["a1", "c1"], [chains["tip"], "b1"]]))
+    for method in result.coupled:
+        assert result.errors[method].max() < 1e-10, method
 
 
 def test_without_remove_the_same_study_adds_the_chain_instead(chains):
