@@ -192,7 +192,8 @@ def test_the_vp_example_decouples_the_frame_to_the_engine_side(tmp_path):
     assert set(summary["max_relative_error"]) == {"lm-fbs", "jetmundsen-measured"}
     assert max(summary["max_relative_error"].values()) < tolerance
     assert all(v["passed"] for v in summary["verdict"]["methods"].values())
-    assert (out / "report.html").is_file()
+    assert summary["config"]["substructures"][1]["remove"] is True
+    assert "model = matrices (removed: enters with -Y)" in (out / "report.html").read_text()
     truth = result.references["measured"]
     translational = [i for i, d in enumerate(truth.inputs) if "R" not in d]
     for method, coupled in result.coupled.items():

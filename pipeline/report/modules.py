@@ -49,7 +49,8 @@ def add_substructures(report: Report, plan: Plan) -> None:
     for s, model in zip(config.substructures, plan.substructures):
         source = (", ".join(p.name for p in model.sources)
                   if isinstance(model, MeasuredSubstructure) else f"model = {s.model}")
-        rows.append((s.name, source, ", ".join(model.dofs)))
+        rows.append((s.name, source + (" (removed: enters with -Y)" if s.remove else ""),
+                     ", ".join(model.dofs)))
     report.add_table(["substructure", "source", "DoFs"], rows,
                      caption="study labels after rename")
     for s, model in zip(config.substructures, plan.substructures):
