@@ -52,8 +52,8 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
 
     Something must remain; each removed part is attached by a pair that names the
     assembly's DoF first; no bushing joins a removed part (its receptance would be
-    added, not subtracted); no noise or uncertainty study (they perturb and
-    propagate coupled substructures only).
+    added, not subtracted); not the whole half-car as reference; no noise or
+    uncertainty study (they perturb and propagate coupled substructures only).
 
     Parameters
     ----------
@@ -90,6 +90,10 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
                             f"substructures[{removed[0]}] propagates no uncertainty; leave it "
                             "out (pipeline.uncertainty.propagate.decouple_measured propagates "
                             "through decoupling)")
+    if config.reference is not None and config.reference.model == "half-car":
+        problems.append(f"reference.model: 'half-car' is the whole car, and the study removes "
+                        f"substructures[{removed[0]}] from it; give reference.file (what "
+                        "remains, measured or modelled)")
     if config.noise is not None:
         problems.append(f"noise: a study that removes substructures[{removed[0]}] has no noise "
                         "study (its Monte Carlo draws perturb coupled substructures); remove "

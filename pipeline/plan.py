@@ -459,8 +459,8 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
                                 [s.name for s in config.substructures], dofs, m_d,
                                 exact_has_bushings=not half_car)
     problems += check_compute(config.compute)
-    dummy = tuple(s.rename.get(dof, dof) for s in config.substructures
-                  for dof in DUMMY_MASS_DOFS.get(s.model, ()))
+    dummy = tuple(s.rename.get(dof, dof) for s in config.substructures if not s.remove
+                  for dof in DUMMY_MASS_DOFS.get(s.model, ()))  # a removed one takes its m_d
     removes_dummy = bool(dummy) and m_d > 0 and config.coupling.remove_dummy_mass
     uncertainty = plan_uncertainty(config, built, frequency, dofs, tuple(components),
                                    removes_dummy, problems) if frequency.size else None

@@ -14,6 +14,8 @@ from pipeline.cli import main as grcfbs
 from pipeline.compare import relative_error
 from pipeline.errors import IllConditionedInterfaceWarning
 from pipeline.io import read_frf, write_frf
+from pipeline.models import half_car
+from pipeline.models.half_car import HalfCarParameters
 from pipeline.models.lumped import LumpedBuilder, LumpedModel
 from pipeline.study import run_study
 from pipeline.vpt.synth_decoupling import FILES, synthesize
@@ -156,6 +158,37 @@ def test_one_study_removes_one_chain_and_couples_another(chains):
         {"name": "C", "model": "lumped", **c}], interfaces=[["a1", "c1"], [chains["tip"], "b1"]]))
     for method in result.coupled:
         assert result.errors[method].max() < 1e-10, method
+
+
+def half_car_study(folder: Path, reference: dict) -> Path:
+    """The paper's car (c1, c2 at the body's mounts) minus its body."""
+    path = write_study(folder / "car.toml",
+                       [{"name": "car", "model": "half-car", "rename": {"u1": "c1", "u2": "c2"}},
+                        {"name": "body", "model": "half-car-body", "remove": True}],
+                       [["c1", "u1"], ["c2", "u2"]], list(registry.coupling_method_names()),
+                       reference)
+    path.write_text(path.read_text().replace('name = "decoupling"',
+                                             'name = "decoupling"\nparameters = "paper"'))
+    return path
+
+
+def test_removing_the_body_from_the_half_car_leaves_the_suspension(tmp_path, capsys):
+    """Against the suspension module's own FRF (front: the rear's transfers to it are 0);
+    the whole car is no reference for what remains."""
+    paper = HalfCarParameters.from_toml(ROOT / "data" / "parameters" / "paper.toml")
+    frequency = np.linspace(1.0, 60.0, LINES)
+    front = ["c1", "u3"]
+    write_frf(half_car.suspension(paper).frf(frequency).relabel(
+        {"u1b": "c1", "u2b": "c2"}).select(front, front), tmp_path / "suspension.parquet")
+    result = run_study(half_car_study(tmp_path, {"file": "suspension.parquet"}))
+    assert result.plan.dofs == ("c1", "c2", "u3", "u4")
+    for method in result.coupled:
+        assert result.errors[method].max() < 1e-10, method
+    out = tmp_path / "out"
+    assert grcfbs(["run", str(half_car_study(tmp_path, {"model": "half-car"})),
+                   "--out", str(out)]) == 2
+    assert "reference.model: 'half-car' is the whole car" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_without_remove_the_same_study_adds_the_chain_instead(chains):
