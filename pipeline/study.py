@@ -91,7 +91,8 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
 
     Substructures with an uncertainty are coupled as measured (a test-rig substructure:
     its simulated measurement), and the lm-fbs result gets its first-order std.  A
-    substructure with ``vpt.layout_check`` gets its layout check.  Removed substructures (``remove = true``) are coupled with their receptance negated.
+    substructure with ``vpt.layout_check`` gets its layout check.  Removed substructures
+    (``remove = true``) are coupled with their receptance negated.
 
     The noise study's tasks run on ``backend`` (default: in this process).  Its
     exact curve is the analytic reference where there is one, else the coupling
