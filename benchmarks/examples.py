@@ -278,6 +278,8 @@ EXAMPLES: dict[str, Example] = {
     "rig_files": Example("rig_files.toml", _rig_files, companions={"model": "rig_model.toml"}),
     "vpt_mounts": Example("vpt_mounts.toml", partial(_virtual_points, "vpt_mounts.toml")),
     "half_car_vpt": Example("half_car_vpt.toml", partial(_virtual_points, "half_car_vpt.toml")),
+    "vpt_decoupling": Example("vpt_decoupling.toml",
+                              partial(_virtual_points, "vpt_decoupling.toml")),
     "half_car_uncertainty": Example("half_car_uncertainty.toml", _uncertainty, timing=True),
     "half_car_noise": Example("half_car_noise.toml", _noise, timing=True, screenshot=True),
     "half_car_filtering": Example("half_car_filtering.toml", _variants_table, timing=True,

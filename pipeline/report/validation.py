@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 from pipeline.config import StudyConfig, describe
 from pipeline.report.builder import Report
@@ -19,8 +20,18 @@ from pipeline.results import (StudyResult, component_peaks, truncations, verdict
                               worst)
 from pipeline.warnings_log import collected
 
-#: How the report names each reference.
-REFERENCE_NAMES = {"direct": "the direct solution", "measured": "the measured assembly"}
+if TYPE_CHECKING:
+    from pipeline.plan import Plan
+
+#: How the report names each reference (a decoupling study's file is what remains).
+REFERENCE_NAMES = {"direct": "the direct solution", "measured": "the measured assembly",
+                   "measured-remaining": "the measured remaining part"}
+
+
+def reference_name(plan: Plan) -> str:
+    """How the report names the plan's reference."""
+    removed = plan.reference == "measured" and plan.removed
+    return REFERENCE_NAMES["measured-remaining" if removed else plan.reference]
 
 
 def _label(dof: str) -> str:
@@ -74,7 +85,7 @@ def _verdict(report: Report, result: StudyResult) -> None:
     found = verdict(result)
     failed = [name for name, entry in found["methods"].items()
               if entry["kind"] == "coupled" and not entry["passed"]]
-    report.add_text(f"Reference: {REFERENCE_NAMES[plan.reference]} (method "
+    report.add_text(f"Reference: {reference_name(plan)} (method "
                     f"'{plan.reference}' in frf.parquet). Tolerance: relative error "
                     f"{found['tolerance']:g} ([report] tolerance). "
                     + (f"Coupled methods above it: {', '.join(failed)}." if failed else
@@ -118,7 +129,7 @@ def _modes(report: Report, result: StudyResult) -> None:
 def _frf_figures(report: Report, result: StudyResult) -> None:
     report.section("Receptance components")
     reference = result.plan.reference
-    report.add_text(("Every method overlaid on " + REFERENCE_NAMES[reference] + ". "
+    report.add_text(("Every method overlaid on " + reference_name(result.plan) + ". "
                      if reference else "Every coupling method overlaid. ")
                     + "Coupled methods use only the free-free subsystem FRFs"
                     + ("; modal-real neglects the non-proportional part of the damping."
@@ -163,7 +174,7 @@ def _errors(report: Report, result: StudyResult) -> None:
         return
     frequency = result.plan.frequency
     others = {name: err for name, err in result.errors.items() if name != reference}
-    report.section(f"Errors against {REFERENCE_NAMES[reference]}")
+    report.section(f"Errors against {reference_name(result.plan)}")
     report.add_plot(
         error_plot(frequency, {name: err.max(axis=(1, 2)) for name, err in others.items()},
                    "largest component error per line",
