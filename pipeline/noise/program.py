@@ -288,12 +288,47 @@ def build_program(tables: CouplingTables, methods: Sequence[str],
                 else:
                     cell = build.subtract_product(cell, c_block[o][j], solved[code][j][position[c]])
             results[m, q] = ZERO if cell is None else cell
-    return Program(np.array(build.ops, dtype=np.intp).reshape(-1, 4),
+    return _allocate(build, results)
+
+
+def _allocate(build: _Builder, results: np.ndarray) -> Program:
+    """The program with its registers renumbered so that values share registers.
+
+    Every register the builder made holds one value from its first write (or load)
+    to its last use; by then the register is free for a later value (linear scan).
+    The results stay to the end, and ``ZERO`` stays itself.  Fewer registers keep a
+    tile's working set in the core's first-level cache.
+    """
+    operands = [(o, (d, a, b)) for o, (_, d, a, b) in enumerate(build.ops)]
+    last = {reg: len(build.ops) for reg in results.ravel().tolist()}
+    for o, regs in operands:
+        for reg in regs:
+            last[reg] = max(last.get(reg, -1), o)
+    loaded = list(build.loads.values()) + list(build.bushing_loads.values())
+    where, free, size = {ZERO: ZERO}, [], ZERO + 1
+
+    def place(reg: int) -> None:
+        nonlocal size
+        if reg not in where:
+            where[reg] = free.pop() if free else size
+            size += where[reg] == size
+    for reg in loaded:
+        place(reg)
+    for o, regs in operands:
+        for reg in regs:
+            place(reg)
+        for reg in set(regs) - {ZERO}:
+            if last[reg] == o:
+                free.append(where[reg])
+    ops = [(code, where[d], where[a], where[b]) for code, d, a, b in build.ops]
+    return Program(np.array(ops, dtype=np.intp).reshape(-1, 4),
                    np.array(build.scale, dtype=np.float64),
-                   np.array([(*key, reg) for key, reg in build.loads.items()],
+                   np.array([(*key, where[reg]) for key, reg in build.loads.items()],
                             dtype=np.intp).reshape(-1, 4),
-                   np.array(list(build.bushing_loads.items()), dtype=np.intp).reshape(-1, 2),
-                   results, build.n_registers)
+                   np.array([(pair, where[reg]) for pair, reg in build.bushing_loads.items()],
+                            dtype=np.intp).reshape(-1, 2),
+                   np.vectorize(where.__getitem__, otypes=[np.intp])(results)
+                   if results.size else results, size)
 
 
 def _primal(build: _Builder, tables: CouplingTables, used_cols: Sequence[int]
