@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,37 @@ def test_kernel_matches_on_a_non_square_block():
     noise = Perturbation((Proportional(0.02),), placement_masks(assembly.frfs, INTERFACES, "all"))
     blocks = draw_trials(problem, noise, 9, (0, 0), range(5))
     _assert_same(problem, blocks, ("lm-fbs", "jetmundsen-measured"), ("jetmundsen-measured",))
+
+
+def _stores(plan: KernelPlan, problem: NoiseProblem, blocks: list[np.ndarray]):
+    exact = problem.exact_components().T
+    n_trials, n_lines = blocks[0].shape[:2]
+    error = np.full((len(plan.methods), len(problem.components), n_trials, n_lines), np.nan,
+                    np.float32)
+    magnitude = error.copy()
+    differences = couple_and_store(plan, blocks, slice(0, n_lines), exact,
+                                   np.abs(exact).max(axis=1), error, magnitude, 0)
+    return error, magnitude, differences
+
+
+def test_work_on_structural_zeros_is_skipped_without_changing_a_bit():
+    """The half-car suspension's front and rear corners are apart (8 zero entries):
+    its program skips what they would enter, with the same numbers as the program
+    that treats every entry as nonzero."""
+    problem = half_car_problem(np.linspace(0.05, 30.0, 130))
+    blocks = draw_trials(problem, proportional_everywhere(problem, 0.02), 5, (0, 0), range(4))
+    plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                         problem.component_index(), noise_method_names())
+    assert plan.zero[1].sum() == 8 and not plan.zero[0].any()
+    dense = replace(plan, zero=tuple(np.zeros_like(z) for z in plan.zero), _programs={})
+    assert len(plan.program(blocks).ops) < 0.8 * len(dense.program(blocks).ops)
+    for skipped, full in zip(_stores(plan, problem, blocks), _stores(dense, problem, blocks)):
+        np.testing.assert_array_equal(skipped, full)
+
+
+def test_an_entry_zero_in_the_clean_blocks_but_not_in_a_batch_is_coupled():
+    problem = half_car_problem(np.linspace(0.05, 30.0, 60))
+    blocks = draw_trials(problem, proportional_everywhere(problem, 0.02), 5, (0, 0), range(4))
+    assert (problem.assembly.frfs[1].values[:, 0, 1] == 0).all()
+    blocks[1][..., 0, 1] = 0.05 * blocks[1][..., 0, 0]     # the corners coupled in the data
+    _assert_same(problem, blocks, noise_method_names(), ("lm-fbs", "jetmundsen-measured", "primal"))
