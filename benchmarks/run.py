@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/run.py [--quick] [--json FILE] [--case NAME ...] [--repeat N]
+                             [--readme]
 
 Prints the machine (CPU, cores, BLAS), then a Markdown table with one row per
 case and variant, then the issue's targets with the measured figures.  Each case
@@ -17,7 +18,9 @@ kernel's ``threads=1``, every BLAS pool limited to one thread with
 ``threadpoolctl`` in the same process, so that both meet the same load);
 ``--blas-threads N`` pins BLAS for the whole run instead (environment variables
 of the case's subprocess).  ``--quick`` shrinks every case so that the suite
-finishes in seconds (CI).
+finishes in seconds (CI).  ``--readme`` writes the command, the machine, the table
+and the measured targets into README.md's ``<!-- benchmark:results -->`` block,
+so that the README's figures are this command's output.
 
 The JSON file holds ``{"machine": {...}, "rows": [...], "targets": [...]}``, each
 row ``{case, variant, seconds, peak_rss_mb, ratio_to_floor, ratio_to_dense, ...}``
@@ -34,6 +37,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -320,6 +324,43 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             for name, value, ok in found]
 
 
+def target_lines(found: list[dict[str, Any]]) -> list[str]:
+    """One line per target: name, measured value and verdict."""
+    lines = []
+    for t in found:
+        verdict = ("information" if t["target"].startswith("(info)") and t["met"] is not None
+                   else {True: "met", False: "MISSED", None: "not measured"}[t["met"]])
+        lines.append(f"- {t['target']}: {_fmt(t['value'], '.3g')} -> {verdict}")
+    return lines
+
+
+def readme_text(argv: list[str], info: dict[str, Any], rows: list[dict[str, Any]],
+                found: list[dict[str, Any]], quick: bool) -> str:
+    """The README's results block: command, machine, table and the measured targets."""
+    command = " ".join(["python benchmarks/run.py", *(a for a in argv if a != "--readme")])
+    blas = info.get("blas", {})
+    machine_line = (f"{info.get('cpu', '?')}, {info['cores_available']} cores, "
+                    f"{info.get('memory_gb', '?')} GB; Python {info['python']}, numpy "
+                    f"{info['numpy']}, BLAS {blas.get('name', '?')} {blas.get('version', '')}; "
+                    f"load average {info.get('load_average_1_5_15min', ['?'])[0]} before, "
+                    f"{info.get('load_average_after', ['?'])[0]} after")
+    measured = [t for t in found if t["value"] is not None]
+    return "\n".join([f"`{command}` on {machine_line}:", "", table(rows, quick), "",
+                      "Targets measured in this run:", "", *target_lines(measured)])
+
+
+def write_readme(text: str) -> None:
+    """Replace the README's ``<!-- benchmark:results -->`` block with ``text``."""
+    readme = ROOT / "README.md"
+    pattern = re.compile(r"(<!-- benchmark:results -->\n).*?(<!-- /benchmark:results -->)",
+                         re.S)
+    old = readme.read_text(encoding="utf-8")
+    if not pattern.search(old):
+        raise SystemExit("README.md has no <!-- benchmark:results --> block")
+    readme.write_text(pattern.sub(lambda m: m.group(1) + text + "\n" + m.group(2), old),
+                      encoding="utf-8")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (1 when a correctness check failed)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -331,8 +372,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--blas-threads", type=int, default=0,
                         help="pin BLAS to N threads in the benchmark processes (default 0: "
                              "the machine's default; the -1-thread variants run on one)")
+    parser.add_argument("--readme", action="store_true",
+                        help="write the machine, the table and the targets into README.md's "
+                             "<!-- benchmark:results --> block")
     parser.add_argument("--worker", metavar="CASE", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.readme and args.quick:
+        parser.error("--readme writes the full sizes' figures; leave out --quick")
     if args.worker:
         print(json.dumps(worker(args.worker, args.quick, args.repeat or 1)))
         return 0
@@ -352,16 +398,16 @@ def main(argv: list[str] | None = None) -> int:
     print("\n## Results" + (" (--quick sizes: not the issue's figures)" if args.quick else ""))
     print("\n" + table(rows, args.quick) + "\n")
     print("## Targets\n")
-    for t in found:
-        verdict = ("information" if t["target"].startswith("(info)") and t["met"] is not None
-                   else {True: "met", False: "MISSED", None: "not measured"}[t["met"]])
-        print(f"- {t['target']}: {_fmt(t['value'], '.3g')} -> {verdict}")
+    print("\n".join(target_lines(found)))
     if hasattr(os, "getloadavg"):
         info["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
         print(f"\nload average after the run (1, 5, 15 min): {info['load_average_after']}")
     if args.json:
         args.json.write_text(json.dumps({"machine": info, "quick": args.quick, "rows": rows,
                                          "targets": found}, indent=2))
+    if args.readme:
+        write_readme(readme_text(argv if argv is not None else sys.argv[1:], info, rows,
+                                 found, args.quick))
     return 1 if any(r["check_passed"] is False for r in rows) else 0
 
 
