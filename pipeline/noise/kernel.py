@@ -64,17 +64,18 @@ class KernelBatch(NamedTuple):
 
 
 # ------------------------------------------------------------ compiled part
-# Registers are held as an array of shape (n_registers, 2, TILE): real parts,
-# then imaginary parts, each register's lanes contiguous, so the loops over the
-# lanes are plain float64 vector code.  Operations run on every lane of a tile
+# Registers are held as an array of shape (2 * n_registers, TILE): the real
+# parts of a register, then its imaginary parts, each row's lanes contiguous, so
+# the loops over the lanes are plain float64 vector code.  Operations run on every lane of a tile
 # (a constant trip count); the lanes past the end of the axis are never stored.
 
 @numba.njit(**_JIT)
 def run_program(program, blocks, batch, regs, select):  # pragma: no cover (compiled)
     """The program on every tile of every trial of a batch.
 
-    One function without callees or numpy calls: numba compiles it in about a
-    second (each callee would add a few tenths).
+    One function without callees, with few array views and no numpy calls but
+    ``sqrt``: numba's time to compile it grows with its code (each callee, or each
+    view, adds to it), and the first study in a new environment pays it.
 
     Parameters
     ----------
@@ -84,8 +85,9 @@ def run_program(program, blocks, batch, regs, select):  # pragma: no cover (comp
     batch : KernelBatch
         Written: ``error``, ``magnitude`` (at trials ``first:first + n_batch``) and
         ``differences``.
-    regs : ndarray, shape (n_registers, 2, TILE)
-        Scratch registers, zero where the program never writes (``ZERO``).
+    regs : ndarray, shape (2 * n_registers, TILE)
+        Scratch registers, row ``2 r`` the real and ``2 r + 1`` the imaginary parts
+        of register ``r``; zero where the program never writes (``ZERO``).
     select : ndarray of bool, shape (TILE,)
         Scratch: the lanes that the last ``PIVOT`` selected.
     """
@@ -105,71 +107,72 @@ def run_program(program, blocks, batch, regs, select):  # pragma: no cover (comp
                 values = blocks[loads[q, 0]][t, start:start + w]
                 for lane in range(w):
                     v = values[lane, i, j]
-                    regs[reg, 0, lane], regs[reg, 1, lane] = v.real, v.imag
+                    regs[2 * reg, lane], regs[2 * reg + 1, lane] = v.real, v.imag
             for q in range(bushings.shape[0]):
                 pair, reg = bushings[q, 0], bushings[q, 1]
                 for part in range(2):
                     tile = batch.bushing[part, start:start + w]
                     for lane in range(w):
-                        regs[reg, part, lane] = tile[lane, pair]
+                        regs[2 * reg + part, lane] = tile[lane, pair]
             for o in range(ops.shape[0]):
                 code, d, a, b = ops[o, 0], ops[o, 1], ops[o, 2], ops[o, 3]
                 if code == MSUB:  # one store per loop: few enough aliasing checks to vectorise
                     for lane in range(TILE):
-                        regs[d, 0, lane] -= regs[a, 0, lane] * regs[b, 0, lane] - regs[a, 1, lane] * regs[b, 1, lane]
+                        regs[2 * d, lane] -= regs[2 * a, lane] * regs[2 * b, lane] - regs[2 * a + 1, lane] * regs[2 * b + 1, lane]
                     for lane in range(TILE):
-                        regs[d, 1, lane] -= regs[a, 0, lane] * regs[b, 1, lane] + regs[a, 1, lane] * regs[b, 0, lane]
+                        regs[2 * d + 1, lane] -= regs[2 * a, lane] * regs[2 * b + 1, lane] + regs[2 * a + 1, lane] * regs[2 * b, lane]
                 elif code == ACC:
                     for lane in range(TILE):
-                        regs[d, 0, lane] += scale[o] * regs[a, 0, lane]
-                        regs[d, 1, lane] += scale[o] * regs[a, 1, lane]
+                        regs[2 * d, lane] += scale[o] * regs[2 * a, lane]
+                        regs[2 * d + 1, lane] += scale[o] * regs[2 * a + 1, lane]
                 elif code == COPY:
                     for lane in range(TILE):
-                        regs[d, 0, lane] = scale[o] * regs[a, 0, lane]
-                        regs[d, 1, lane] = scale[o] * regs[a, 1, lane]
+                        regs[2 * d, lane] = scale[o] * regs[2 * a, lane]
+                        regs[2 * d + 1, lane] = scale[o] * regs[2 * a + 1, lane]
                 elif code == MUL:
                     for lane in range(TILE):
-                        ar, ai = regs[a, 0, lane], regs[a, 1, lane]
-                        br, bi = regs[b, 0, lane], regs[b, 1, lane]
-                        regs[d, 0, lane] = ar * br - ai * bi
-                        regs[d, 1, lane] = ar * bi + ai * br
+                        ar, ai = regs[2 * a, lane], regs[2 * a + 1, lane]
+                        br, bi = regs[2 * b, lane], regs[2 * b + 1, lane]
+                        regs[2 * d, lane] = ar * br - ai * bi
+                        regs[2 * d + 1, lane] = ar * bi + ai * br
                 elif code == PIVOT:
                     for lane in range(TILE):
-                        select[lane] = (regs[a, 0, lane] ** 2 + regs[a, 1, lane] ** 2
-                                        > regs[b, 0, lane] ** 2 + regs[b, 1, lane] ** 2)
+                        ar, ai = regs[2 * a, lane], regs[2 * a + 1, lane]
+                        br, bi = regs[2 * b, lane], regs[2 * b + 1, lane]
+                        select[lane] = ar * ar + ai * ai > br * br + bi * bi
                 elif code == SWAP:
                     for part in range(2):
                         for lane in range(TILE):
-                            x, y = regs[a, part, lane], regs[b, part, lane]
-                            regs[a, part, lane] = y if select[lane] else x
-                            regs[b, part, lane] = x if select[lane] else y
+                            x, y = regs[2 * a + part, lane], regs[2 * b + part, lane]
+                            regs[2 * a + part, lane] = y if select[lane] else x
+                            regs[2 * b + part, lane] = x if select[lane] else y
                 elif code == RECIP:
                     for lane in range(TILE):
-                        ar, ai = regs[a, 0, lane], regs[a, 1, lane]
+                        ar, ai = regs[2 * a, lane], regs[2 * a + 1, lane]
                         size = ar * ar + ai * ai
-                        regs[d, 0, lane], regs[d, 1, lane] = ar / size, -ai / size
+                        regs[2 * d, lane], regs[2 * d + 1, lane] = ar / size, -ai / size
                 elif code == ONE:
                     for lane in range(TILE):
-                        regs[d, 0, lane], regs[d, 1, lane] = 1.0, 0.0
-            for m in range(results.shape[0]):
-                for q in range(results.shape[1]):
-                    h, h0 = results[m, q], results[0, q]
-                    clean_r, clean_i = exact[0, q, start:start + w], exact[1, q, start:start + w]
-                    size = inverse[q, start:start + w]
+                        regs[2 * d, lane], regs[2 * d + 1, lane] = 1.0, 0.0
+            for q in range(results.shape[1]):
+                h0 = results[0, q]
+                for m in range(results.shape[0]):
+                    h = results[m, q]
                     errors = error[m, q, trial, start:start + w]
                     ratios = magnitude[m, q, trial, start:start + w]
-                    for lane in range(w):
-                        er, ei = regs[h, 0, lane] - clean_r[lane], regs[h, 1, lane] - clean_i[lane]
-                        errors[lane] = np.sqrt(er * er + ei * ei) * size[lane]
-                    for lane in range(w):
-                        hr, hi = regs[h, 0, lane], regs[h, 1, lane]
-                        ratios[lane] = np.sqrt(hr * hr + hi * hi) * size[lane]
                     largest = 0.0
                     for lane in range(w):
-                        dr, di = regs[h, 0, lane] - regs[h0, 0, lane], regs[h, 1, lane] - regs[h0, 1, lane]
-                        largest = max(largest, dr * dr + di * di)
-                    batch.differences[t, m] = max(batch.differences[t, m],
-                                                  np.sqrt(largest) / peak[q])
+                        hr, hi = regs[2 * h, lane], regs[2 * h + 1, lane]
+                        er, ei = hr - exact[0, q, start + lane], hi - exact[1, q, start + lane]
+                        errors[lane] = np.sqrt(er * er + ei * ei) * inverse[q, start + lane]
+                        ratios[lane] = np.sqrt(hr * hr + hi * hi) * inverse[q, start + lane]
+                        dr, di = hr - regs[2 * h0, lane], hi - regs[2 * h0 + 1, lane]
+                        square = dr * dr + di * di
+                        if square > largest:
+                            largest = square
+                    difference = np.sqrt(largest) / peak[q]
+                    if difference > batch.differences[t, m]:
+                        batch.differences[t, m] = difference
 
 
 @numba.njit(**_JIT)
