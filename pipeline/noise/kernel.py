@@ -12,8 +12,8 @@ Every operation is a loop over the tile's lanes, so it is vectorised, and free o
 per-line branches (pivoting is compare-and-select).
 
 The interpreter is the same function for every problem, so numba compiles it
-once per Python environment (cached on disk), in about two seconds, whatever the
-number of substructures, DoFs or methods.
+once per Python environment (cached on disk; the benchmark's cold-start case
+measures what that costs), whatever the number of substructures, DoFs or methods.
 """
 
 
