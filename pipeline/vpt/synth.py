@@ -301,17 +301,18 @@ def write_matrices(model: LumpedModel, path: Path, *, overwrite: bool = False) -
 
 
 def command(write: Callable[..., list[Path]], prog: str, description: str,
-            argv: Sequence[str] | None) -> int:
+            argv: Sequence[str] | None, *, noisy: bool = True) -> int:
     """``prog OUT_DIR [--noise L] [--seed S] [--overwrite]``: call ``write`` (a
-    ``synthesize``) with them and print the files it wrote; exit status 0."""
+    ``synthesize``) with them and print the files it wrote; exit status 0.
+    ``noisy=False``: a generator of exact data only (no ``--noise``, ``--seed``)."""
     parser = argparse.ArgumentParser(prog=prog, description=description)
     parser.add_argument("out_dir")
-    parser.add_argument("--noise", type=float, default=0.0)
-    parser.add_argument("--seed", type=int, default=0)
+    if noisy:
+        parser.add_argument("--noise", type=float, default=0.0)
+        parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--overwrite", action="store_true")
-    options = parser.parse_args(argv)
-    for path in write(options.out_dir, noise=options.noise, seed=options.seed,
-                      overwrite=options.overwrite):
+    options = vars(parser.parse_args(argv))
+    for path in write(options.pop("out_dir"), **options):
         print(path)  # the command's output: the files written
     return 0
 

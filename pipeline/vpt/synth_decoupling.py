@@ -20,7 +20,6 @@ matrices are those of ``data/vpt_mounts`` (:func:`pipeline.vpt.synth.synthesize`
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -31,7 +30,7 @@ from pipeline.dofs import DIRECTIONS, format_dof
 from pipeline.frf import FRF
 from pipeline.io import write_frf
 from pipeline.models.rigid3d import Probe, measure, node_dofs, observation
-from pipeline.vpt.synth import FRAME_NODE, Rig, engine_rig, frequency_axis
+from pipeline.vpt.synth import FRAME_NODE, Rig, command, engine_rig, frequency_axis
 
 FILES = {"assembly": "assembly_measured.parquet", "truth": "engine_side.parquet"}
 
@@ -93,14 +92,8 @@ def synthesize(out_dir: str | Path, *, overwrite: bool = False) -> list[Path]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m pipeline.vpt.synth_decoupling OUT_DIR [--overwrite]``."""
-    parser = argparse.ArgumentParser(prog="python -m pipeline.vpt.synth_decoupling",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("out_dir")
-    parser.add_argument("--overwrite", action="store_true")
-    options = parser.parse_args(argv)
-    for path in synthesize(options.out_dir, overwrite=options.overwrite):
-        print(path)  # the command's output: the files written
-    return 0
+    return command(synthesize, "python -m pipeline.vpt.synth_decoupling",
+                   __doc__.splitlines()[0], argv, noisy=False)
 
 
 if __name__ == "__main__":
