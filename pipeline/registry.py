@@ -3,9 +3,9 @@
 Every other place derives its names from :data:`METHODS`: :func:`pipeline.coupling.couple`
 (``method=...``), the noise study's method list, the allowed values of the
 config's ``[coupling] methods`` and ``[noise] methods``
-(:func:`coupling_method_names`, :func:`noise_method_names`) and the integer codes of
-the compiled Monte Carlo kernel (:data:`KERNEL_CODES`).  A name means the same
-operation everywhere; where a path cannot evaluate it, :func:`refusal` says so in
+(:func:`coupling_method_names`, :func:`noise_method_names`) and the programs of
+the compiled Monte Carlo kernel (:mod:`pipeline.noise.program`).  A name means the
+same operation everywhere; where a path cannot evaluate it, :func:`refusal` says so in
 one message derived from the capabilities below.
 
 ``lm-fbs``
@@ -86,8 +86,6 @@ METHODS: tuple[Method, ...] = (
 )
 _BY_NAME = {m.name: m for m in METHODS}
 LM_FBS, JETMUNDSEN, JETMUNDSEN_MEASURED, PRIMAL = (m.name for m in METHODS)
-#: Integer code of each method in the compiled Monte Carlo kernel.
-KERNEL_CODES: dict[str, int] = {m.name: code for code, m in enumerate(METHODS)}
 
 
 def method(name: str) -> Method:

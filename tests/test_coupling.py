@@ -245,7 +245,6 @@ def test_every_method_streams_in_chunks_as_it_couples(paper, axis, method):
 
 
 def test_the_registry_states_each_methods_limits_once():
-    assert sorted(registry.KERNEL_CODES.values()) == list(range(len(registry.METHODS)))
     assert registry.refusal(registry.LM_FBS, 5, monte_carlo=True, regularisation=True,
                             bushings=True) is None
     assert registry.refusal(registry.JETMUNDSEN, 5) is None          # successive coupling

@@ -162,7 +162,7 @@ def couple_and_store(plan: KernelPlan, blocks: Sequence[np.ndarray], lines: slic
     run_program(program, tuple(blocks),
                KernelBatch(_parts(bushing), _parts(exact), 1.0 / np.abs(exact), peak, error,
                            magnitude, first, differences),
-                np.zeros((2 * program.n_registers, TILE)), np.zeros(TILE, dtype=bool))
+               np.zeros((2 * program.n_registers, TILE)), np.zeros(TILE, dtype=bool))
     return differences.max(axis=0, initial=0.0)
 
 

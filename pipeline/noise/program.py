@@ -14,7 +14,7 @@ without a line of code saying so.  The compiled interpreter
 is the same small function for every problem, so it compiles once, in a second
 or two, and never again for another problem size.
 
-The methods (codes from :data:`pipeline.registry.KERNEL_CODES`):
+The methods (names from :mod:`pipeline.registry`):
 
 ``lm-fbs``
     ``H = U - C (G^-1 R)`` with ``G = B Y B^T`` (plus the bushing receptances on
@@ -259,34 +259,31 @@ def build_program(tables: CouplingTables, methods: Sequence[str],
     for i in range(k):
         g[i][i] = build.add(g[i][i], build.bushing(i))
     c_block, r_block, u = grid("C", tables.n_out, k), grid("R", k, n_in), grid("U", tables.n_out, n_in)
-    specs = [registry.method(m) for m in methods]
-    codes = [registry.KERNEL_CODES[m] for m in methods]
-    solved: dict[int, list[list[Cell]]] = {}
-    dual = {registry.KERNEL_CODES[registry.LM_FBS], registry.KERNEL_CODES[registry.JETMUNDSEN]}
-    if dual & set(codes):
+    solved: dict[str, list[list[Cell]]] = {}
+    if {registry.LM_FBS, registry.JETMUNDSEN} & set(methods):  # one solve for R and R_t
         r_t = grid("R_t", k, n_in)
         rhs = [[r_block[j][c] for c in used_cols] + [r_t[j][c] for c in used_cols]
                for j in range(k)]
         both = build.solve(g, rhs)
-        solved[registry.KERNEL_CODES[registry.LM_FBS]] = [row[:len(used_cols)] for row in both]
-        solved[registry.KERNEL_CODES[registry.JETMUNDSEN]] = [row[len(used_cols):] for row in both]
+        solved[registry.LM_FBS] = [row[:len(used_cols)] for row in both]
+        solved[registry.JETMUNDSEN] = [row[len(used_cols):] for row in both]
+    if registry.JETMUNDSEN_MEASURED in methods:               # G^-T C^T
+        solved[registry.JETMUNDSEN_MEASURED] = build.solve(
+            [[g[j][i] for j in range(k)] for i in range(k)],
+            [[c_block[o][j] for o in range(tables.n_out)] for j in range(k)])
+    primal = _primal(build, tables, used_cols) if registry.PRIMAL in methods else None
     results = np.full((len(methods), rows.size), ZERO, dtype=np.intp)
-    for m, (spec, code) in enumerate(zip(specs, codes)):
-        if spec.name == registry.PRIMAL:
-            h = _primal(build, tables, used_cols)
-            results[m] = [ZERO if (cell := h[tables.primal_rows[o]][position[c]]) is None
-                          else cell for o, c in zip(rows, cols)]
-            continue
-        if spec.name == registry.JETMUNDSEN_MEASURED:
-            left = build.solve([[g[j][i] for j in range(k)] for i in range(k)],
-                               [[c_block[o][j] for o in range(tables.n_out)] for j in range(k)])
+    for m, method in enumerate(methods):
         for q, (o, c) in enumerate(zip(rows, cols)):
-            cell = build.add(None, u[o][c])
-            for j in range(k):
-                if spec.name == registry.JETMUNDSEN_MEASURED:
-                    cell = build.subtract_product(cell, left[j][o], r_block[j][c])
-                else:
-                    cell = build.subtract_product(cell, c_block[o][j], solved[code][j][position[c]])
+            if method == registry.PRIMAL:
+                cell = primal[tables.primal_rows[o]][position[c]]
+            else:
+                cell = build.add(None, u[o][c])
+                for j in range(k):
+                    cell = (build.subtract_product(cell, solved[method][j][o], r_block[j][c])
+                            if method == registry.JETMUNDSEN_MEASURED else
+                            build.subtract_product(cell, c_block[o][j],
+                                                   solved[method][j][position[c]]))
             results[m, q] = ZERO if cell is None else cell
     return _allocate(build, results)
 
