@@ -72,9 +72,6 @@ class Plan:
     virtual_points : mapping of str to tuple of PointConsistency
         Consistency of each VP, by the name of the substructure measured through
         them (``vpt``), the measured reference's under :data:`REFERENCE_VPS`.
-    removed : tuple of str
-        Names of the substructures decoupled (``remove = true``): their
-        receptance enters the coupling negated (:mod:`pipeline.decoupling`).
     """
 
     config: StudyConfig
@@ -91,7 +88,11 @@ class Plan:
     uncertainty: UncertaintyPlan | None = None
     virtual_points: Mapping[str, tuple[PointConsistency, ...]] = dataclasses.field(
         default_factory=dict)
-    removed: tuple[str, ...] = ()
+    @property
+    def removed(self) -> tuple[str, ...]:
+        """Names of the substructures decoupled (``remove = true``): their receptance
+        enters the coupling negated (:mod:`pipeline.decoupling`)."""
+        return removed_names(self.config)
 
     @property
     def reference(self) -> str | None:
@@ -339,7 +340,7 @@ def _assembled(config: StudyConfig, built: list[Source], dofs: tuple[str, ...],
         return None
     flexible = {b.pair: Bushing(b.stiffness, b.damping, b.mass)
                 for b in config.coupling.compliance}
-    if not any(s.remove for s in config.substructures):
+    if not removed_names(config):
         return assemble(built, config.coupling.interfaces, flexible)
     signed = [subtracted(m, f"substructures[{i}]", problems) if s.remove else m
               for i, (s, m) in enumerate(zip(config.substructures, built))]
@@ -407,7 +408,7 @@ def _reference(config: StudyConfig, built: list[Source], parameters: HalfCarPara
                                 "with reference.rename")
         return None, reference
     if truth is not None:
-        _check_methods(section, truth, any(s.remove for s in config.substructures), problems)
+        _check_methods(section, truth, bool(removed_names(config)), problems)
     return truth, None
 
 
@@ -471,8 +472,7 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
     files += tuple(config.resolve(name) for s in config.substructures
                    if s.uncertainty is not None for name in s.uncertainty.files)
     return Plan(config, frequency, tuple(built), dofs, tuple(components), truth, reference,
-                parameters, parameters_path, dummy, files, uncertainty, virtual_points,
-                removed_names(config))
+                parameters, parameters_path, dummy, files, uncertainty, virtual_points)
 
 
 def prepare(config: StudyConfig) -> Plan:

@@ -69,6 +69,13 @@ def transform_substructure(
         each with its table row or VP).
     """
     geometry = load_geometry(channels, impacts, points, label_column=label_column)
+    return transform_with(frf, geometry, weights=weights, threshold=threshold)
+
+
+def transform_with(frf: FRF, geometry: Geometry, *, weights: Mapping[str, float] | None = None,
+                   threshold: float | None = DEFAULT_THRESHOLD
+                   ) -> tuple[FRF, tuple[PointConsistency, ...]]:
+    """:func:`transform_substructure` with the tables already loaded (``geometry``)."""
     transform = transformation(frf, geometry, weights=weights)
     points_consistency = consistency(frf, transform)
     if threshold is not None:
@@ -78,4 +85,4 @@ def transform_substructure(
 
 __all__ = ["Geometry", "PointConsistency", "Transformation", "check_consistency",
            "consistency", "consistency_summary", "load_geometry", "transform_substructure",
-           "transformation"]
+           "transform_with", "transformation"]

@@ -27,7 +27,7 @@ from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure
 from pipeline.noise.checks import check_test_rig
 from pipeline.registry import LM_FBS
-from pipeline.vpt import Geometry, PointConsistency, load_geometry, transform_substructure
+from pipeline.vpt import Geometry, PointConsistency, load_geometry, transform_with
 from pipeline.vpt.layout import MAX_SUBSETS, LayoutPlan, LayoutResult, run_layout_check, \
     subset_count
 
@@ -95,16 +95,16 @@ def to_virtual_points(substructure: MeasuredSubstructure, section: VirtualPoints
     if len(problems) > before:
         return None
     try:
-        frf, consistency = transform_substructure(
-            substructure.receptance, channels, impacts, points, weights=section.weights,
-            label_column=section.label_column, threshold=section.threshold or None)
+        geometry = load_geometry(channels, impacts, points, label_column=section.label_column)
+        frf, consistency = transform_with(substructure.receptance, geometry,
+                                          weights=section.weights,
+                                          threshold=section.threshold or None)
     except PipelineError as err:
         problems.append(f"{where}: {err}")
         return None
     frf = _renamed(frf, section.rename, f"{where}.rename", problems)
     layout = None
     if section.layout_check is not None and frf is not None:
-        geometry = load_geometry(channels, impacts, points, label_column=section.label_column)
         layout = _layout(substructure.receptance, geometry, section, where, problems)
     if len(problems) > before:
         return None
