@@ -53,7 +53,8 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
     Something must remain; each removed part is attached by a pair that names the
     assembly's DoF first; no bushing joins a removed part (its receptance would be
     added, not subtracted); not the whole half-car as reference; no noise or
-    uncertainty study (they perturb and propagate coupled substructures only).
+    uncertainty study and no VP layout check (they perturb and propagate coupled
+    substructures only).
 
     Parameters
     ----------
@@ -98,6 +99,11 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
         problems.append(f"noise: a study that removes substructures[{removed[0]}] has no noise "
                         "study (its Monte Carlo draws perturb coupled substructures); remove "
                         "the [noise] section")
+    for j, s in enumerate(config.substructures):
+        if s.vpt is not None and s.vpt.layout_check is not None:
+            problems.append(f"substructures[{j}].vpt.layout_check: a study that removes "
+                            f"substructures[{removed[0]}] has no layout check (its trials "
+                            "couple, they do not decouple); remove layout_check")
 
 
 def subtracted(model: Module, where: str, problems: list[str]) -> LumpedModel | None:

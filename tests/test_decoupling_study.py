@@ -319,3 +319,21 @@ def test_bad_decoupling_configs_exit_2_naming_the_key_and_write_nothing(case, ch
     err = capsys.readouterr().err
     assert message.replace("{tip_label}", repr(tip)) in err, err
     assert not out.exists()
+
+
+def test_a_layout_check_in_a_decoupling_study_is_refused(tmp_path, capsys):
+    """Its trials would couple the noisy VP substructure with the others, not decouple."""
+    vpt = ('vpt = { channels = "vpt_mounts/channels.csv", impacts = "vpt_mounts/impacts.csv", '
+           'points = "vpt_mounts/points.csv" }')
+    text = EXAMPLE.read_text()
+    assert vpt in text
+    text = text.replace(vpt, vpt[:-2] + ", layout_check = { level = 0.02 } }")
+    for folder in ("vpt_mounts/", "vpt_decoupling/"):              # the example's files
+        text = text.replace(f'"{folder}', f'"{(EXAMPLE.parent / folder).as_posix()}/')
+    path = tmp_path / "layout.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert grcfbs(["run", str(path), "--out", str(out)]) == 2
+    assert ("substructures[0].vpt.layout_check: a study that removes substructures[1] has no "
+            "layout check" in capsys.readouterr().err)
+    assert not out.exists()
