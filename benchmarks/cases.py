@@ -44,9 +44,11 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -539,13 +541,14 @@ class ColdStart:
     ``warm`` with the cache an earlier run filled.  ``scale`` < 1 shrinks the
     study's trials and lines (``--quick``) in a copy of the config.  Every run
     writes its own output folder; :meth:`check` compares its ``noise.parquet``
-    with the first run's.
+    with the first run's.  The folder of the runs goes with the instance.
     """
 
     CONFIG = Path(__file__).resolve().parents[1] / "data" / "half_car_noise.toml"
 
     def __init__(self, scale: float = 1.0) -> None:
         self.folder = Path(tempfile.mkdtemp(prefix="grcfbs-cold-start-"))
+        weakref.finalize(self, shutil.rmtree, self.folder, ignore_errors=True)
         text = self.CONFIG.read_text()
         if scale < 1.0:
             text = re.sub(r"^(trials|lines) = (\d+)",
