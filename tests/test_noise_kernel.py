@@ -13,7 +13,7 @@ from pipeline.errors import DimensionError
 from pipeline.noise.models import Proportional
 from pipeline.noise.perturbation import Perturbation, placement_masks
 from pipeline.coupling.plan import DEFAULT_PLAN
-from pipeline.noise.kernel import transpose
+from pipeline.noise.kernel import root_mean_square
 from pipeline.noise.kernel_plan import KernelPlan, couple_and_store
 from pipeline.registry import noise_method_names
 from pipeline.noise.problem import NoiseProblem, couple_all, draw_trials
@@ -27,7 +27,7 @@ def _both_ways(problem: NoiseProblem, blocks: list[np.ndarray], methods: tuple[s
     exact = problem.exact_components().T
     peak = np.abs(exact).max(axis=1)
     n_trials, n_lines = blocks[0].shape[:2]
-    shape = (len(methods), len(problem.components), n_trials, n_lines)
+    shape = (len(methods), len(problem.components), n_lines, n_trials)
     found = [np.full(shape, np.nan, np.float32) for _ in range(4)]
     plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
                          problem.component_index(), methods)
@@ -100,18 +100,33 @@ def test_arrays_that_do_not_fit_are_refused():
     plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
                          problem.component_index(), ("lm-fbs",))
     exact = problem.exact_components().T
-    store = np.empty((1, 16, 2, 20), np.float32)           # room for 2 trials, not 3
+    store = np.empty((1, 16, 20, 2), np.float32)           # room for 2 trials, not 3
     with pytest.raises(DimensionError, match="room for trials"):
         couple_and_store(plan, blocks, slice(0, 20), exact, np.ones(16), store,
                          store.copy(), 0)
 
 
-@pytest.mark.parametrize("shape", [(1, 1), (37, 70), (64, 32), (1000, 3)])
-def test_transpose_is_numpys(shape):
-    values = np.random.default_rng(0).random(shape, dtype=np.float32)
-    out = np.empty(shape[::-1], np.float32)
-    transpose(values, out)
-    np.testing.assert_array_equal(out, values.T)
+@pytest.mark.parametrize("shape", [(1, 1), (37, 70), (3, 1000)])
+def test_root_mean_square_is_numpys(shape):
+    rows = np.random.default_rng(0).random(shape, dtype=np.float32)
+    out = np.empty(shape[0])
+    root_mean_square(rows, out)
+    np.testing.assert_allclose(out, np.sqrt(np.mean(np.square(rows, dtype=np.float64), axis=1)),
+                               rtol=1e-14)
+
+
+def test_a_trial_gets_the_same_bits_in_any_lane():
+    """Trials are the kernel's lanes: a batch of 70 trials (a full tile and a partial
+    one) and the same trials coupled from other starting lanes give identical stores."""
+    problem = half_car_problem(np.linspace(0.05, 30.0, 40))
+    blocks = draw_trials(problem, proportional_everywhere(problem, 0.02), 5, (0, 0), range(70))
+    plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                         problem.component_index(), noise_method_names())
+    whole = _stores(plan, problem, blocks)
+    for start, stop in ((0, 3), (3, 67), (67, 70), (5, 69)):
+        part = _stores(plan, problem, [b[start:stop] for b in blocks])
+        for found, expected in zip(part[:2], whole[:2]):
+            np.testing.assert_array_equal(found, expected[..., start:stop])
 
 
 def test_kernel_matches_on_a_non_square_block():
@@ -132,7 +147,7 @@ def test_kernel_matches_on_a_non_square_block():
 def _stores(plan: KernelPlan, problem: NoiseProblem, blocks: list[np.ndarray]):
     exact = problem.exact_components().T
     n_trials, n_lines = blocks[0].shape[:2]
-    error = np.full((len(plan.methods), len(problem.components), n_trials, n_lines), np.nan,
+    error = np.full((len(plan.methods), len(problem.components), n_lines, n_trials), np.nan,
                     np.float32)
     magnitude = error.copy()
     differences = couple_and_store(plan, blocks, slice(0, n_lines), exact,

@@ -36,6 +36,7 @@ import numpy as np
 from pipeline.compute import Backend
 from pipeline import registry
 from pipeline.errors import DimensionError
+from pipeline.noise.kernel import TILE
 from pipeline.noise.kernel_plan import KernelPlan, couple_and_store
 from pipeline.noise.perturbation import Perturbation
 from pipeline.noise.problem import NoiseProblem, couple_variant, draw_trials
@@ -51,10 +52,12 @@ class Chunking:
     """Trials per batch and lines per chunk that keep the arrays within a budget.
 
     Three quarters of the budget hold the per-trial errors of a chunk of lines
-    (float32, needed whole for the quantiles), one quarter a batch of trials.
-    Chunks of at least :data:`pipeline.noise.streams.STREAM_LINES` lines are whole
-    multiples of it, so that no noise stream is drawn by two chunks; noise that
-    spans the axis, and a variant's filter, are repeated per chunk.
+    (float32, needed whole for the quantiles), one quarter a batch of trials: its
+    draws, and its coupled results unless the compiled kernel reduces them to
+    errors as it goes.  Chunks of at least :data:`pipeline.noise.streams.STREAM_LINES`
+    lines are whole multiples of it, so that no noise stream is drawn by two
+    chunks; noise that spans the axis, and a variant's filter, are repeated per
+    chunk.
     """
 
     batch_trials: int
@@ -62,12 +65,13 @@ class Chunking:
 
     @classmethod
     def within(cls, problem: NoiseProblem, n_methods: int, n_trials: int,
-               memory_budget_mb: float, batch_trials: int = 0, max_lines: int = 0
-               ) -> Chunking:
+               memory_budget_mb: float, batch_trials: int = 0, max_lines: int = 0,
+               kernel: bool = False) -> Chunking:
         """Chunk sizes for ``n_trials`` trials of ``n_methods`` methods.
 
         ``max_lines`` (0: no bound) caps the lines per chunk below what the budget
-        allows, to make more, smaller tasks.
+        allows, to make more, smaller tasks; ``kernel``: the compiled kernel
+        couples the trials (see :func:`kernel_plan`).
         """
         n_lines, n_comp = problem.frequency.size, len(problem.components)
         per_line = STORE_DTYPE.itemsize * 2 * n_methods * n_comp * n_trials
@@ -76,8 +80,9 @@ class Chunking:
         if STREAM_LINES <= chunk < n_lines:
             chunk -= chunk % STREAM_LINES
         values = sum(block[0].size for block in problem.blocks)
-        per_trial = 16 * (2 * n_lines * values + 6 * chunk * n_methods *
-                          len(problem.outputs) * len(problem.inputs))
+        coupled = 0 if kernel else 6 * chunk * n_methods * len(problem.outputs) * len(
+            problem.inputs)
+        per_trial = 16 * (2 * n_lines * values + coupled)
         batch = batch_trials or int(max(1, min(n_trials,
                                                0.25 * memory_budget_mb * 1e6 // per_trial)))
         return cls(batch, chunk)
@@ -121,10 +126,11 @@ class TrialSet:
     batch_trials: int = 0
     variant: Variant = Variant(NONE)
 
-    def chunking(self, problem: NoiseProblem, max_lines: int = 0) -> Chunking:
+    def chunking(self, problem: NoiseProblem, max_lines: int = 0, kernel: bool = False
+                 ) -> Chunking:
         """The batch and chunk sizes of these trials on ``problem``."""
         return Chunking.within(problem, len(self.methods), self.n_trials,
-                               self.memory_budget_mb, self.batch_trials, max_lines)
+                               self.memory_budget_mb, self.batch_trials, max_lines, kernel)
 
 
 @dataclass(frozen=True)
@@ -178,8 +184,8 @@ def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
     n_trials, n_methods = trials.n_trials, len(trials.methods)
     exact = problem.exact_components().T                       # (component, line)
     peak = np.abs(exact).max(axis=1)
-    # (method, component, trial, line): each batch is written as contiguous runs
-    error = np.empty((n_methods, len(problem.components), n_trials, lines.stop - lines.start),
+    # (method, component, line, trial): each line's trials are one row for the statistics
+    error = np.empty((n_methods, len(problem.components), lines.stop - lines.start, n_trials),
                      STORE_DTYPE)
     magnitude = np.empty_like(error)
     plan = kernel_plan(problem, trials)
@@ -243,7 +249,8 @@ def chunk_tasks(problem: NoiseProblem, trial_sets: Sequence[TrialSet], max_lines
     """The backend tasks of ``trial_sets``: key ``key + (variant name, chunk index)``.
 
     Each task may use ``threads`` threads; a batch size derived from the memory
-    budget is shared out among them.
+    budget is shared out among them (whole tiles of :data:`pipeline.noise.kernel.TILE`
+    trials for the compiled kernel).
 
     Raises
     ------
@@ -258,8 +265,11 @@ def chunk_tasks(problem: NoiseProblem, trial_sets: Sequence[TrialSet], max_lines
                 raise DimensionError(refused)
     tasks = {}
     for trials in trial_sets:
-        plan = trials.chunking(problem, max_lines)
+        kernel = kernel_plan(problem, trials) is not None
+        plan = trials.chunking(problem, max_lines, kernel)
         batch = plan.batch_trials if trials.batch_trials else max(1, plan.batch_trials // threads)
+        if kernel and not trials.batch_trials and batch > TILE:
+            batch -= batch % TILE                     # whole tiles of the kernel's lanes
         for index, lines in enumerate(plan.line_chunks(problem.frequency.size)):
             tasks[trials.key + (trials.variant.name, index)] = ChunkTask(trials, lines, batch,
                                                                          threads)

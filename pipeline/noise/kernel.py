@@ -2,14 +2,19 @@
 
 A noise study couples ``n_trials x n_lines`` tiny systems (the half-car: 6 DoFs,
 2 interface pairs) by four methods and keeps two float32 numbers per method,
-component, trial and line.  Evaluated with numpy, every step is a pass over
+component, line and trial.  Evaluated with numpy, every step is a pass over
 memory of its own (about a thousand per system); here one compiled function
-(numba) takes a tile of :data:`TILE` lines of one trial at a time, loads its
+(numba) takes a tile of :data:`TILE` trials on one line at a time, loads its
 block entries, runs the problem's program (:mod:`pipeline.noise.program`: every
-method as a list of complex operations on vectors of the tile's lines) and
+method as a list of complex operations on vectors of the tile's trials) and
 writes the errors: nothing of the size of the coupled results reaches memory.
-Every operation is a loop over the tile's lanes, so it is vectorised, and free of
-per-line branches (pivoting is compare-and-select).
+Every operation is a loop over the tile's lanes with a constant trip count, so
+it is vectorised, free of per-lane branches (pivoting is compare-and-select),
+and gives a trial the same bits in whichever lane it runs.
+
+The lanes are trials, so each store of a tile is one contiguous run of the
+``(method, component, line, trial)`` stores, and the statistics sort each line's
+trials where they lie.
 
 The interpreter is the same function for every problem, so numba compiles it
 once per Python environment (cached on disk; the benchmark's cold-start case
@@ -26,7 +31,7 @@ import numpy as np
 
 from pipeline.noise.program import ACC, COPY, MSUB, MUL, ONE, PIVOT, RECIP, SWAP
 
-#: Lines per tile: every register of a tile stays in the core's cache (a
+#: Trials per tile: every register of a tile stays in the core's cache (a
 #: compile-time constant of the kernel).
 TILE = 64
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": True}
@@ -45,7 +50,7 @@ class KernelBatch(NamedTuple):
         ``1 / |H_exact|``.
     peak : ndarray, shape (n_comp,)
         ``max_f |H_exact|``.
-    error, magnitude : ndarray, shape (n_methods, n_comp, n_trials, n_lines), float32
+    error, magnitude : ndarray, shape (n_methods, n_comp, n_lines, n_trials), float32
         The stores.
     first : int
         Trial index of the batch's first trial in the stores.
@@ -63,15 +68,44 @@ class KernelBatch(NamedTuple):
     differences: np.ndarray
 
 
+class Scratch(NamedTuple):
+    """Working arrays of :func:`run_program`, one set per thread.
+
+    Attributes
+    ----------
+    regs : ndarray, shape (2 * n_registers, TILE)
+        Row ``2 r`` the real and ``2 r + 1`` the imaginary parts of register ``r``;
+        zero where the program never writes (``ZERO``).
+    select : ndarray of bool, shape (TILE,)
+        The lanes that the last ``PIVOT`` selected.
+    largest : ndarray, shape (n_methods, TILE)
+        Largest ``|H_m - H_first|^2 / peak^2`` of each lane so far.
+    stored : ndarray, shape (2, TILE)
+        One error and one ratio per lane, before they are rounded into the stores.
+    """
+
+    regs: np.ndarray
+    select: np.ndarray
+    largest: np.ndarray
+    stored: np.ndarray
+
+    @classmethod
+    def of(cls, n_registers: int, n_methods: int) -> Scratch:
+        """Zeroed working arrays for a program with ``n_registers`` registers."""
+        return cls(np.zeros((2 * n_registers, TILE)), np.zeros(TILE, dtype=bool),
+                   np.zeros((n_methods, TILE)), np.zeros((2, TILE)))
+
+
 # ------------------------------------------------------------ compiled part
 # Registers are held as an array of shape (2 * n_registers, TILE): the real
 # parts of a register, then its imaginary parts, each row's lanes contiguous, so
-# the loops over the lanes are plain float64 vector code.  Operations run on every lane of a tile
-# (a constant trip count); the lanes past the end of the axis are never stored.
+# the loops over the lanes are plain float64 vector code.  Every computing loop
+# runs on all lanes of a tile (a constant trip count; lanes past the batch's last
+# trial hold stale values and are never stored).
 
 @numba.njit(**_JIT)
-def run_program(program, blocks, batch, regs, select):  # pragma: no cover (compiled)
-    """The program on every tile of every trial of a batch.
+def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
+    """The program on every line of every tile of a batch's trials.
 
     One function without callees, with few array views and no numpy calls but
     ``sqrt``: numba's time to compile it grows with its code (each callee, or each
@@ -85,35 +119,29 @@ def run_program(program, blocks, batch, regs, select):  # pragma: no cover (comp
     batch : KernelBatch
         Written: ``error``, ``magnitude`` (at trials ``first:first + n_batch``) and
         ``differences``.
-    regs : ndarray, shape (2 * n_registers, TILE)
-        Scratch registers, row ``2 r`` the real and ``2 r + 1`` the imaginary parts
-        of register ``r``; zero where the program never writes (``ZERO``).
-    select : ndarray of bool, shape (TILE,)
-        Scratch: the lanes that the last ``PIVOT`` selected.
+    scratch : Scratch
     """
     ops, scale, loads, bushings, results = (program.ops, program.scale, program.loads,
                                             program.bushings, program.results)
     exact, inverse, peak, error, magnitude = (batch.exact, batch.scale, batch.peak,
                                               batch.error, batch.magnitude)
+    regs, select, largest, stored = scratch
     n_batch, n_lines = blocks[0].shape[0], blocks[0].shape[1]
-    for t in range(n_batch):
-        trial = batch.first + t
-        for start in range(0, n_lines, TILE):
-            w = TILE if start + TILE <= n_lines else n_lines - start
-            # indices below run from 0 (views of the tile): numba's negative-index
-            # handling of `start + lane` would keep the loops from vectorising
+    for t0 in range(0, n_batch, TILE):
+        w = TILE if t0 + TILE <= n_batch else n_batch - t0
+        first = batch.first + t0
+        largest[:] = 0.0
+        for line in range(n_lines):
             for q in range(loads.shape[0]):
-                i, j, reg = loads[q, 1], loads[q, 2], loads[q, 3]
-                values = blocks[loads[q, 0]][t, start:start + w]
+                values, i, j, reg = blocks[loads[q, 0]], loads[q, 1], loads[q, 2], loads[q, 3]
                 for lane in range(w):
-                    v = values[lane, i, j]
+                    v = values[t0 + lane, line, i, j]
                     regs[2 * reg, lane], regs[2 * reg + 1, lane] = v.real, v.imag
             for q in range(bushings.shape[0]):
-                pair, reg = bushings[q, 0], bushings[q, 1]
                 for part in range(2):
-                    tile = batch.bushing[part, start:start + w]
-                    for lane in range(w):
-                        regs[2 * reg + part, lane] = tile[lane, pair]
+                    value = batch.bushing[part, line, bushings[q, 0]]
+                    for lane in range(TILE):
+                        regs[2 * bushings[q, 1] + part, lane] = value
             for o in range(ops.shape[0]):
                 code, d, a, b = ops[o, 0], ops[o, 1], ops[o, 2], ops[o, 3]
                 if code == MSUB:  # one store per loop: few enough aliasing checks to vectorise
@@ -155,36 +183,44 @@ def run_program(program, blocks, batch, regs, select):  # pragma: no cover (comp
                     for lane in range(TILE):
                         regs[2 * d, lane], regs[2 * d + 1, lane] = 1.0, 0.0
             for q in range(results.shape[1]):
-                h0 = results[0, q]
+                h0, xr, xi, s = results[0, q], exact[0, q, line], exact[1, q, line], inverse[q, line]
+                p = 1.0 / (peak[q] * peak[q])
                 for m in range(results.shape[0]):
                     h = results[m, q]
-                    errors = error[m, q, trial, start:start + w]
-                    ratios = magnitude[m, q, trial, start:start + w]
-                    largest = 0.0
-                    for lane in range(w):
+                    for lane in range(TILE):   # one store per loop, as above
+                        er, ei = regs[2 * h, lane] - xr, regs[2 * h + 1, lane] - xi
+                        stored[0, lane] = np.sqrt(er * er + ei * ei) * s
+                    for lane in range(TILE):
                         hr, hi = regs[2 * h, lane], regs[2 * h + 1, lane]
-                        er, ei = hr - exact[0, q, start + lane], hi - exact[1, q, start + lane]
-                        errors[lane] = np.sqrt(er * er + ei * ei) * inverse[q, start + lane]
-                        ratios[lane] = np.sqrt(hr * hr + hi * hi) * inverse[q, start + lane]
-                        dr, di = hr - regs[2 * h0, lane], hi - regs[2 * h0 + 1, lane]
-                        square = dr * dr + di * di
-                        if square > largest:
-                            largest = square
-                    difference = np.sqrt(largest) / peak[q]
-                    if difference > batch.differences[t, m]:
-                        batch.differences[t, m] = difference
+                        stored[1, lane] = np.sqrt(hr * hr + hi * hi) * s
+                    for lane in range(TILE):
+                        dr = regs[2 * h, lane] - regs[2 * h0, lane]
+                        di = regs[2 * h + 1, lane] - regs[2 * h0 + 1, lane]
+                        largest[m, lane] = max(largest[m, lane], (dr * dr + di * di) * p)
+                    # rounding to float32 is exact in any lane: the trip count may vary
+                    errors = error[m, q, line, first:first + w]
+                    for lane in range(w):
+                        errors[lane] = stored[0, lane]
+                    ratios = magnitude[m, q, line, first:first + w]
+                    for lane in range(w):
+                        ratios[lane] = stored[1, lane]
+        for m in range(results.shape[0]):
+            for lane in range(w):
+                batch.differences[t0 + lane, m] = np.sqrt(largest[m, lane])
 
 
 @numba.njit(**_JIT)
-def transpose(values: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover (compiled)
-    """``out[j, i] = values[i, j]`` for 2-D arrays, in cache-sized 32 x 32 blocks.
+def root_mean_square(rows: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover (compiled)
+    """``out[i] = sqrt(mean(rows[i] ** 2))``, summed in float64 in each row's order.
 
-    About 3x faster than numpy's copy of a transposed view for the (n_trials,
-    n_lines) float32 stores of the noise study.
+    Parameters
+    ----------
+    rows : ndarray, shape (n_rows, n), float32
+    out : ndarray, shape (n_rows,), float64
     """
-    rows, cols = values.shape
-    for i0 in range(0, rows, 32):
-        for j0 in range(0, cols, 32):
-            for i in range(i0, min(i0 + 32, rows)):
-                for j in range(j0, min(j0 + 32, cols)):
-                    out[j, i] = values[i, j]
+    for i in range(rows.shape[0]):
+        total = 0.0
+        for j in range(rows.shape[1]):
+            value = np.float64(rows[i, j])
+            total += value * value
+        out[i] = np.sqrt(total / rows.shape[1])

@@ -20,7 +20,7 @@ from pipeline.coupling.jetmundsen import interface_sides
 from pipeline.coupling.plan import DEFAULT_PLAN, CouplingPlan
 from pipeline.coupling.primal import assembled_dofs
 from pipeline.errors import DimensionError
-from pipeline.noise.kernel import TILE, KernelBatch, run_program
+from pipeline.noise.kernel import KernelBatch, Scratch, run_program
 from pipeline.noise.program import CouplingTables, Program, Term, build_program
 
 
@@ -145,7 +145,7 @@ def couple_and_store(plan: KernelPlan, blocks: Sequence[np.ndarray], lines: slic
         ``H_exact`` on the chunk's lines.
     peak : ndarray, shape (n_comp,)
         ``max_f |H_exact|`` over the whole axis.
-    error, magnitude : ndarray, shape (n_methods, n_comp, n_trials, n_lines), float32
+    error, magnitude : ndarray, shape (n_methods, n_comp, n_lines, n_trials), float32
         Receive ``|H - H_exact| / |H_exact|`` and ``|H| / |H_exact|`` of the batch at
         trials ``first:first + n_batch``.
     first : int
@@ -160,9 +160,9 @@ def couple_and_store(plan: KernelPlan, blocks: Sequence[np.ndarray], lines: slic
     differences = np.zeros((n_batch, len(plan.methods)))
     program = plan.program(blocks)
     run_program(program, tuple(blocks),
-               KernelBatch(_parts(bushing), _parts(exact), 1.0 / np.abs(exact), peak, error,
-                           magnitude, first, differences),
-               np.zeros((2 * program.n_registers, TILE)), np.zeros(TILE, dtype=bool))
+                KernelBatch(_parts(bushing), _parts(exact), 1.0 / np.abs(exact), peak, error,
+                            magnitude, first, differences),
+                Scratch.of(program.n_registers, len(plan.methods)))
     return differences.max(axis=0, initial=0.0)
 
 
@@ -179,13 +179,13 @@ def _check_shapes(plan: KernelPlan, blocks: Sequence[np.ndarray], bushing: np.nd
                     and b.dtype == np.complex128 for b, shape in zip(blocks, plan.block_shapes))
             and bushing.shape[0] == n_lines
             and exact.shape == (store[1], n_lines) and magnitude.shape == error.shape
-            and error.shape[:2] == store and error.shape[3] == n_lines
-            and 0 <= first and first + n_batch <= error.shape[2]
+            and error.shape[:2] == store and error.shape[2] == n_lines
+            and 0 <= first and first + n_batch <= error.shape[3]
             and error.dtype == magnitude.dtype == np.float32)
     if not fits:
         raise DimensionError(
             f"couple_and_store needs complex128 blocks (n_batch, n_lines) + {plan.block_shapes}, exact "
-            f"({store[1]}, n_lines) and float32 stores {store} + (n_trials, n_lines) with room "
+            f"({store[1]}, n_lines) and float32 stores {store} + (n_lines, n_trials) with room "
             f"for trials first..first + n_batch; got {found}")
 
 

@@ -3,8 +3,9 @@
 Per method, case, level, component and line the study reports the median, 95th
 percentile and RMS of the pointwise relative error ``|H - H_exact| / |H_exact|``
 and quantiles of the magnitude ratio ``|H| / |H_exact|`` (bias).  The per-trial
-errors are held in float32 stores; each line is reduced on its own, so the
-numbers do not depend on chunking or threads.
+errors are held in float32 stores of shape (method, component, line, trial), a
+line's trials in one row; each line is reduced on its own, so the numbers do not
+depend on chunking or threads.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.noise.kernel import transpose
+from pipeline.noise.kernel import root_mean_square
 from pipeline.noise.variants import NONE
 
 #: Quantiles of |H| / |H_exact| kept for the report's percentile bands.
@@ -68,25 +69,24 @@ class LevelStatistics:
 def row_statistics(error: np.ndarray, magnitude: np.ndarray) -> tuple[np.ndarray, ...]:
     """Median, p95, RMS of one component's errors and the band quantiles of its ratios.
 
-    Each line's trials are copied into one contiguous row (:func:`transpose`) and
-    sorted there; each line is reduced on its own (its RMS summed over its sorted
-    trials): a fixed order for every line, whatever the chunk.
+    Each line's trials are one contiguous row of the stores, sorted there (the
+    stores are consumed); each line is reduced on its own (its RMS summed over its
+    sorted trials): a fixed order for every line, whatever the chunk.
 
     Parameters
     ----------
-    error, magnitude : ndarray, shape (n_trials, n_lines), float32
+    error, magnitude : ndarray, shape (n_lines, n_trials), float32
+        Sorted in place along the trials.
 
     Returns
     -------
     median, p95, rms : ndarray, shape (n_lines,)
     ratio : ndarray, shape (len(BAND_QUANTILES), n_lines)
     """
-    by_line = np.empty(error.shape[::-1], error.dtype)
-    transpose(error, by_line)
-    median, p95 = sorted_quantiles(by_line, (0.5, 0.95))
-    rms = np.sqrt(np.mean(np.square(by_line, dtype=np.float64), axis=-1))
-    transpose(magnitude, by_line)
-    return median, p95, rms, sorted_quantiles(by_line, BAND_QUANTILES)
+    median, p95 = sorted_quantiles(error, (0.5, 0.95))
+    rms = np.empty(error.shape[0])
+    root_mean_square(error, rms)
+    return median, p95, rms, sorted_quantiles(magnitude, BAND_QUANTILES)
 
 
 def store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
@@ -101,7 +101,7 @@ def store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
     peak : ndarray, shape (n_comp,)
         ``max_f |H_exact|`` over the whole axis.
     into : (error, magnitude, difference)
-        The chunk's stores, shape (n_methods, n_comp, n_trials, n_lines) (float32),
+        The chunk's stores, shape (n_methods, n_comp, n_lines, n_trials) (float32),
         and the largest ``|H_m - H_first| / max_f |H_exact|`` per method so far.
     trials : slice
         The batch's trials.
@@ -115,8 +115,8 @@ def store_errors(coupled: np.ndarray, exact: np.ndarray, peak: np.ndarray,
         scale = 1.0 / np.abs(clean)
         for m, values in enumerate(coupled[:, c]):                       # (trial, line)
             np.abs(np.subtract(values, clean, out=shift), out=size)
-            np.multiply(size, scale, out=error[m, c, trials], casting="same_kind")
-            np.multiply(np.abs(values, out=size), scale, out=magnitude[m, c, trials],
+            np.multiply(size, scale, out=error[m, c, :, trials].T, casting="same_kind")
+            np.multiply(np.abs(values, out=size), scale, out=magnitude[m, c, :, trials].T,
                         casting="same_kind")
             if m:
                 np.abs(np.subtract(values, reference, out=shift), out=size)
