@@ -125,10 +125,7 @@ class AdditiveGaussian(NoiseModel):
     def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
                        trials: Sequence[TrialRandom], lines: slice, n_lines: int
                        ) -> np.ndarray:
-        noise = line_normals(trials, lines, values.shape[-2:], n_lines)
-        noise *= self.std(values)
-        noise += values
-        return noise
+        return line_normals(trials, lines, values.shape[-2:], n_lines, self.std(values), values)
 
     def variance(self, values: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.std(values) ** 2, values.shape)

@@ -62,13 +62,15 @@ def _unit_complex(pairs: np.ndarray) -> np.ndarray:
 
 
 def line_normals(trials: Sequence[TrialRandom], lines: slice, shape: tuple[int, ...],
-                 n_lines: int) -> np.ndarray:
+                 n_lines: int, scale: np.ndarray | None = None,
+                 offset: np.ndarray | None = None) -> np.ndarray:
     """Circular complex standard normal numbers per trial and line, ``E|z|^2 = 1``.
 
     Each block of :data:`STREAM_LINES` lines that ``lines`` touches draws all its
     lines (up to the end of the axis) from its own generator, ``shape`` numbers
     per line, and the touched lines are kept: a line's numbers do not depend on
-    ``lines``.
+    ``lines``.  ``offset + scale * z`` is formed trial by trial, while a trial's
+    numbers are still in cache.
 
     Parameters
     ----------
@@ -79,19 +81,27 @@ def line_normals(trials: Sequence[TrialRandom], lines: slice, shape: tuple[int, 
         Numbers per line.
     n_lines : int
         Lines of the whole axis.
+    scale, offset : ndarray, optional
+        Shape ``(n_sel,) + shape`` (the same for every trial) or
+        ``(len(trials), n_sel) + shape``, with ``n_sel = lines.stop - lines.start``.
 
     Returns
     -------
-    ndarray, shape (len(trials), lines.stop - lines.start) + shape, complex
+    ndarray, shape (len(trials), n_sel) + shape, complex
     """
-    pairs = np.empty((len(trials), lines.stop - lines.start) + tuple(shape) + (2,))
-    for j in range(lines.start // STREAM_LINES, (lines.stop - 1) // STREAM_LINES + 1):
-        start, stop = j * STREAM_LINES, min((j + 1) * STREAM_LINES, n_lines)
-        low, high = max(start, lines.start), min(stop, lines.stop)
-        for trial, out in zip(trials, pairs):
+    n_sel, shape = lines.stop - lines.start, tuple(shape)
+    pairs = np.empty((len(trials), n_sel) + shape + (2,))
+    for t, (trial, out) in enumerate(zip(trials, pairs)):
+        for j in range(lines.start // STREAM_LINES, (lines.stop - 1) // STREAM_LINES + 1):
+            start, stop = j * STREAM_LINES, min((j + 1) * STREAM_LINES, n_lines)
+            low, high = max(start, lines.start), min(stop, lines.stop)
             if (low, high) == (start, stop):   # a whole block: straight into place
                 trial.block(j).standard_normal(out=out[low - lines.start:high - lines.start])
             else:
-                block = trial.block(j).standard_normal((stop - start,) + tuple(shape) + (2,))
+                block = trial.block(j).standard_normal((stop - start,) + shape + (2,))
                 out[low - lines.start:high - lines.start] = block[low - start:high - start]
-    return _unit_complex(pairs)
+        values = _unit_complex(out)
+        for term, apply in ((scale, np.multiply), (offset, np.add)):
+            if term is not None:
+                apply(values, term[t] if term.ndim > values.ndim else term, out=values)
+    return pairs.view(np.complex128)[..., 0]
