@@ -4,17 +4,18 @@ A noise study couples ``n_trials x n_lines`` tiny systems (the half-car: 6 DoFs,
 2 interface pairs) by four methods and keeps two float32 numbers per method,
 component, line and trial.  Evaluated with numpy, every step is a pass over
 memory of its own (about a thousand per system); here one compiled function
-(numba) takes a tile of :data:`TILE` trials on one line at a time, loads its
-block entries, runs the problem's program (:mod:`pipeline.noise.program`: every
-method as a list of complex operations on vectors of the tile's trials) and
+(numba) takes a tile of :data:`TILE` lanes at a time (the batch's trials on one
+line, or, for batches of fewer trials, on as many lines as fill the tile), loads
+its block entries, runs the problem's program (:mod:`pipeline.noise.program`:
+every method as a list of complex operations on vectors of the tile's lanes) and
 writes the errors: nothing of the size of the coupled results reaches memory.
 Every operation is a loop over the tile's lanes with a constant trip count, so
 it is vectorised, free of per-lane branches (pivoting is compare-and-select),
 and gives a trial the same bits in whichever lane it runs.
 
-The lanes are trials, so each store of a tile is one contiguous run of the
-``(method, component, line, trial)`` stores, and the statistics sort each line's
-trials where they lie.
+The lanes are trials, so each store of a tile is a contiguous run (per line) of
+the ``(method, component, line, trial)`` stores, and the statistics sort each
+line's trials where they lie.
 
 The interpreter is the same function for every problem, so numba compiles it
 once per Python environment (cached on disk; the benchmark's cold-start case
@@ -31,7 +32,7 @@ import numpy as np
 
 from pipeline.noise.program import ACC, COPY, MSUB, MUL, ONE, PIVOT, RECIP, SWAP
 
-#: Trials per tile: every register of a tile stays in the core's cache (a
+#: Lanes per tile: every register of a tile stays in the core's cache (a
 #: compile-time constant of the kernel).
 TILE = 64
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": True}
@@ -82,30 +83,33 @@ class Scratch(NamedTuple):
         Largest ``|H_m - H_first|^2 / peak^2`` of each lane so far.
     stored : ndarray, shape (2, TILE)
         One error and one ratio per lane, before they are rounded into the stores.
+    line_values : ndarray, shape (3, TILE)
+        ``H_exact`` (real, imaginary) and ``1 / |H_exact|`` of each lane's line.
     """
 
     regs: np.ndarray
     select: np.ndarray
     largest: np.ndarray
     stored: np.ndarray
+    line_values: np.ndarray
 
     @classmethod
     def of(cls, n_registers: int, n_methods: int) -> Scratch:
         """Zeroed working arrays for a program with ``n_registers`` registers."""
         return cls(np.zeros((2 * n_registers, TILE)), np.zeros(TILE, dtype=bool),
-                   np.zeros((n_methods, TILE)), np.zeros((2, TILE)))
+                   np.zeros((n_methods, TILE)), np.zeros((2, TILE)), np.zeros((3, TILE)))
 
 
 # ------------------------------------------------------------ compiled part
 # Registers are held as an array of shape (2 * n_registers, TILE): the real
 # parts of a register, then its imaginary parts, each row's lanes contiguous, so
 # the loops over the lanes are plain float64 vector code.  Every computing loop
-# runs on all lanes of a tile (a constant trip count; lanes past the batch's last
-# trial hold stale values and are never stored).
+# runs on all lanes of a tile (a constant trip count; lanes the tile does not
+# fill hold stale values, which are never stored).
 
 @numba.njit(**_JIT)
 def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
-    """The program on every line of every tile of a batch's trials.
+    """The program on every line and trial of a batch, a tile of lanes at a time.
 
     One function without callees, with few array views and no numpy calls but
     ``sqrt``: numba's time to compile it grows with its code (each callee, or each
@@ -125,23 +129,27 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                                             program.bushings, program.results)
     exact, inverse, peak, error, magnitude = (batch.exact, batch.scale, batch.peak,
                                               batch.error, batch.magnitude)
-    regs, select, largest, stored = scratch
+    regs, select, largest, stored, line_values = scratch
     n_batch, n_lines = blocks[0].shape[0], blocks[0].shape[1]
     for t0 in range(0, n_batch, TILE):
-        w = TILE if t0 + TILE <= n_batch else n_batch - t0
+        # a tile holds `width` trials on each of `per_tile` lines: lane = r * width + k
+        width = TILE if t0 + TILE <= n_batch else n_batch - t0
+        per_tile = TILE // width
         first = batch.first + t0
-        largest[:] = 0.0
-        for line in range(n_lines):
+        for line0 in range(0, n_lines, per_tile):
+            rows = per_tile if line0 + per_tile <= n_lines else n_lines - line0
             for q in range(loads.shape[0]):
                 values, i, j, reg = blocks[loads[q, 0]], loads[q, 1], loads[q, 2], loads[q, 3]
-                for lane in range(w):
-                    v = values[t0 + lane, line, i, j]
-                    regs[2 * reg, lane], regs[2 * reg + 1, lane] = v.real, v.imag
+                for r in range(rows):
+                    for k in range(width):
+                        v = values[t0 + k, line0 + r, i, j]
+                        regs[2 * reg, r * width + k], regs[2 * reg + 1, r * width + k] = v.real, v.imag
             for q in range(bushings.shape[0]):
                 for part in range(2):
-                    value = batch.bushing[part, line, bushings[q, 0]]
-                    for lane in range(TILE):
-                        regs[2 * bushings[q, 1] + part, lane] = value
+                    for r in range(rows):
+                        value = batch.bushing[part, line0 + r, bushings[q, 0]]
+                        for k in range(width):
+                            regs[2 * bushings[q, 1] + part, r * width + k] = value
             for o in range(ops.shape[0]):
                 code, d, a, b = ops[o, 0], ops[o, 1], ops[o, 2], ops[o, 3]
                 if code == MSUB:  # one store per loop: few enough aliasing checks to vectorise
@@ -183,30 +191,45 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                     for lane in range(TILE):
                         regs[2 * d, lane], regs[2 * d + 1, lane] = 1.0, 0.0
             for q in range(results.shape[1]):
-                h0, xr, xi, s = results[0, q], exact[0, q, line], exact[1, q, line], inverse[q, line]
-                p = 1.0 / (peak[q] * peak[q])
+                for r in range(rows):   # H_exact and 1 / |H_exact| on every lane of a line
+                    for part in range(3):
+                        value = exact[part, q, line0 + r] if part < 2 else inverse[q, line0 + r]
+                        for k in range(width):
+                            line_values[part, r * width + k] = value
+                h0, p = results[0, q], 1.0 / (peak[q] * peak[q])
                 for m in range(results.shape[0]):
                     h = results[m, q]
                     for lane in range(TILE):   # one store per loop, as above
-                        er, ei = regs[2 * h, lane] - xr, regs[2 * h + 1, lane] - xi
-                        stored[0, lane] = np.sqrt(er * er + ei * ei) * s
+                        er = regs[2 * h, lane] - line_values[0, lane]
+                        ei = regs[2 * h + 1, lane] - line_values[1, lane]
+                        stored[0, lane] = np.sqrt(er * er + ei * ei) * line_values[2, lane]
                     for lane in range(TILE):
                         hr, hi = regs[2 * h, lane], regs[2 * h + 1, lane]
-                        stored[1, lane] = np.sqrt(hr * hr + hi * hi) * s
+                        stored[1, lane] = np.sqrt(hr * hr + hi * hi) * line_values[2, lane]
                     for lane in range(TILE):
                         dr = regs[2 * h, lane] - regs[2 * h0, lane]
                         di = regs[2 * h + 1, lane] - regs[2 * h0 + 1, lane]
                         largest[m, lane] = max(largest[m, lane], (dr * dr + di * di) * p)
-                    # rounding to float32 is exact in any lane: the trip count may vary
-                    errors = error[m, q, line, first:first + w]
-                    for lane in range(w):
-                        errors[lane] = stored[0, lane]
-                    ratios = magnitude[m, q, line, first:first + w]
-                    for lane in range(w):
-                        ratios[lane] = stored[1, lane]
+                    # rounding to float32 is exact in any lane: the trip counts may vary
+                    for r in range(rows):
+                        line = line0 + r
+                        errors = error[m, q, line, first:first + width]
+                        found = stored[0, r * width:(r + 1) * width]
+                        for k in range(width):
+                            errors[k] = found[k]
+                        ratios = magnitude[m, q, line, first:first + width]
+                        found = stored[1, r * width:(r + 1) * width]
+                        for k in range(width):
+                            ratios[k] = found[k]
+            for m in range(results.shape[0]):   # the tile's lanes, largest per trial
+                for lane in range(rows * width):
+                    t = t0 + lane % width
+                    if largest[m, lane] > batch.differences[t, m]:
+                        batch.differences[t, m] = largest[m, lane]
+            largest[:] = 0.0
         for m in range(results.shape[0]):
-            for lane in range(w):
-                batch.differences[t0 + lane, m] = np.sqrt(largest[m, lane])
+            for k in range(width):
+                batch.differences[t0 + k, m] = np.sqrt(batch.differences[t0 + k, m])
 
 
 @numba.njit(**_JIT)
