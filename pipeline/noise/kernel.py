@@ -192,10 +192,9 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                         regs[2 * d, lane], regs[2 * d + 1, lane] = 1.0, 0.0
             for q in range(results.shape[1]):
                 for r in range(rows):   # H_exact and 1 / |H_exact| on every lane of a line
-                    for part in range(3):
-                        value = exact[part, q, line0 + r] if part < 2 else inverse[q, line0 + r]
-                        for k in range(width):
-                            line_values[part, r * width + k] = value
+                    xr, xi, s = exact[0, q, line0 + r], exact[1, q, line0 + r], inverse[q, line0 + r]
+                    for lane in range(r * width, (r + 1) * width):
+                        line_values[0, lane], line_values[1, lane], line_values[2, lane] = xr, xi, s
                 h0, p = results[0, q], 1.0 / (peak[q] * peak[q])
                 for m in range(results.shape[0]):
                     h = results[m, q]
@@ -212,21 +211,17 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                         largest[m, lane] = max(largest[m, lane], (dr * dr + di * di) * p)
                     # rounding to float32 is exact in any lane: the trip counts may vary
                     for r in range(rows):
-                        line = line0 + r
-                        errors = error[m, q, line, first:first + width]
-                        found = stored[0, r * width:(r + 1) * width]
+                        errors = error[m, q, line0 + r, first:first + width]
+                        ratios = magnitude[m, q, line0 + r, first:first + width]
                         for k in range(width):
-                            errors[k] = found[k]
-                        ratios = magnitude[m, q, line, first:first + width]
-                        found = stored[1, r * width:(r + 1) * width]
-                        for k in range(width):
-                            ratios[k] = found[k]
+                            errors[k] = stored[0, r * width + k]
+                            ratios[k] = stored[1, r * width + k]
             for m in range(results.shape[0]):   # the tile's lanes, largest per trial
                 for lane in range(rows * width):
                     t = t0 + lane % width
-                    if largest[m, lane] > batch.differences[t, m]:
-                        batch.differences[t, m] = largest[m, lane]
-            largest[:] = 0.0
+                    batch.differences[t, m] = max(batch.differences[t, m], largest[m, lane])
+                for lane in range(TILE):
+                    largest[m, lane] = 0.0
         for m in range(results.shape[0]):
             for k in range(width):
                 batch.differences[t0 + k, m] = np.sqrt(batch.differences[t0 + k, m])
