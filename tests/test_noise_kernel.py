@@ -13,6 +13,7 @@ from pipeline.errors import DimensionError
 from pipeline.noise.models import Proportional
 from pipeline.noise.perturbation import Perturbation, placement_masks
 from pipeline.coupling.plan import DEFAULT_PLAN
+from pipeline.noise import program
 from pipeline.noise.kernel import root_mean_square
 from pipeline.noise.kernel_plan import KernelPlan, couple_and_store
 from pipeline.registry import noise_method_names
@@ -168,6 +169,21 @@ def test_work_on_structural_zeros_is_skipped_without_changing_a_bit():
     assert len(plan.program(blocks).ops) < 0.8 * len(dense.program(blocks).ops)
     for skipped, full in zip(_stores(plan, problem, blocks), _stores(dense, problem, blocks)):
         np.testing.assert_array_equal(skipped, full)
+
+
+def test_dropping_the_needless_copies_changes_no_bit(monkeypatch):
+    """Coalescing renames registers only: the program without it (every copy the
+    builder made) writes the same stores, with more operations and registers."""
+    problem = half_car_problem(np.linspace(0.05, 30.0, 130))
+    blocks = draw_trials(problem, proportional_everywhere(problem, 0.02), 5, (0, 0), range(4))
+    plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                         problem.component_index(), noise_method_names())
+    coalesced = _stores(plan, problem, blocks)
+    monkeypatch.setattr(program, "_coalesce", lambda build, results: results)
+    every_copy = replace(plan, _programs={})
+    assert len(every_copy.program(blocks).ops) > len(plan.program(blocks).ops) + 50
+    for fewer, more in zip(coalesced, _stores(every_copy, problem, blocks)):
+        np.testing.assert_array_equal(fewer, more)
 
 
 def test_an_entry_zero_in_the_clean_blocks_but_not_in_a_batch_is_coupled():

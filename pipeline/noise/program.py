@@ -2,14 +2,16 @@
 complex lane operations, with the work on structurally zero entries left out.
 
 :func:`build_program` executes the coupling methods symbolically, once per
-problem: every complex quantity a method needs is a *register* (a vector of one
-tile's lines), and every arithmetic step an operation on registers.  A matrix
+problem: every complex quantity a method needs is a *register* (a vector of a
+tile's lanes), and every arithmetic step an operation on registers.  A matrix
 entry that is zero for every line and trial (a block entry that was measured as
 zero, such as the cross terms of the half-car's independent front and rear
 corners, or an entry of ``G`` no term reaches) has no register, and every step it
 would enter is dropped: ``x - 0 * y`` is ``x``, and a zero candidate is never
 chosen as a pivot.  So a block-diagonal substructure is inverted block by block
-without a line of code saying so.  The compiled interpreter
+without a line of code saying so.  The builder copies freely (an operand a
+solve might change in place); the copies that only rename a value are dropped
+before the registers are allocated.  The compiled interpreter
 (:func:`pipeline.noise.kernel.run_program`) then runs the list on every tile; it
 is the same small function for every problem, so it compiles once, in a second
 or two, and never again for another problem size.
@@ -285,7 +287,54 @@ def build_program(tables: CouplingTables, methods: Sequence[str],
                             build.subtract_product(cell, c_block[o][j],
                                                    solved[method][j][position[c]]))
             results[m, q] = ZERO if cell is None else cell
-    return _allocate(build, results)
+    return _allocate(build, _coalesce(build, results))
+
+
+def _written(op: tuple[int, int, int, int]) -> tuple[int, ...]:
+    """The registers an operation writes (``SWAP`` both operands, ``PIVOT`` none)."""
+    code, dst, a, b = op
+    return (a, b) if code == SWAP else () if code == PIVOT else (dst,)
+
+
+def _coalesce(build: _Builder, results: np.ndarray) -> np.ndarray:
+    """Drop every plain copy (``COPY`` with scale 1) whose two registers can be one.
+
+    A copy ``d = a`` can go, and ``d`` be read as ``a`` from then on, when ``a``
+    is not used after it (the copy only renames) or when neither is written after
+    it (both hold the same value to the end).  ``d`` is fresh at its copy (the
+    builder gives every copy a new register), so nothing before it changes.  The
+    builder's copies are safe defaults: an entry or a solve's operand is copied
+    because it *might* be changed in place; this pass keeps the copies where it is.
+
+    Returns
+    -------
+    ndarray
+        ``results`` with the dropped registers renamed.
+    """
+    ops, scale = build.ops, build.scale
+    last_use, last_write = {}, {}
+    for o, op in enumerate(ops):
+        for reg in op[1:]:
+            last_use[reg] = o
+        for reg in _written(op):
+            last_write[reg] = o
+    for reg in results.ravel().tolist():
+        last_use[reg] = len(ops)
+    alias: dict[int, int] = {}
+    kept_ops, kept_scale = [], []
+    for o, (op, factor) in enumerate(zip(ops, scale)):
+        code, d, a, b = (op[0],) + tuple(alias.get(reg, reg) for reg in op[1:])
+        if code == COPY and factor == 1.0 and a != ZERO and (
+                last_use[a] == o or max(last_write.get(a, -1), last_write.get(d, -1)) <= o):
+            alias[d] = a
+            last_use[a] = max(last_use[a], last_use[d])
+            last_write[a] = max(last_write.get(a, -1), last_write.get(d, -1))
+            continue
+        kept_ops.append((code, d, a, b))
+        kept_scale.append(factor)
+    build.ops, build.scale = kept_ops, kept_scale
+    return np.vectorize(lambda reg: alias.get(reg, reg), otypes=[np.intp])(results) \
+        if results.size else results
 
 
 def _allocate(build: _Builder, results: np.ndarray) -> Program:
