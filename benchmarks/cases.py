@@ -25,7 +25,10 @@ pipeline-1-thread, pipeline-frf-1-thread, dense-1-thread
     same machine load in the round-robin repeats.
 floor
     One copy of the subsystem blocks into the output plus one write of the rest
-    of the output (zeros): the memory-bandwidth floor of any coupling.
+    of the output (zeros): the memory-bandwidth floor of any coupling.  For
+    ``MC``: the study without its coupling (its draws, one write of its float32
+    stores, its statistics), what any implementation of the same draws and exact
+    quantiles spends besides coupling.
 loop (MC, MC-kernel)
     The same maths in plain numpy, one Python iteration per trial.
 pipeline-1-thread (MC)
@@ -50,6 +53,7 @@ import sys
 import tempfile
 import weakref
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,9 +77,9 @@ from pipeline.noise.models import Proportional
 from pipeline.noise.perturbation import Perturbation, placement_masks
 from pipeline.noise.streams import TrialRandom
 from pipeline.registry import noise_method_names
-from pipeline.noise.engine import TrialSet, run_trial_sets
-from pipeline.noise.problem import NoiseProblem, couple_all
-from pipeline.noise.statistics import BAND_QUANTILES, STORE_DTYPE
+from pipeline.noise.engine import ChunkTask, TrialSet, chunk_tasks, run_trial_sets
+from pipeline.noise.problem import NoiseProblem, couple_all, draw_trials
+from pipeline.noise.statistics import BAND_QUANTILES, STORE_DTYPE, row_statistics
 
 #: A result passes its check below this error (relative to each component's peak).
 TOLERANCE = 1e-9
@@ -331,6 +335,8 @@ class NoiseStudy:
     SEED, KEY = 6, (0, 0)
     #: Lines at which every variant's statistics are checked against :meth:`loop`.
     CHECK_LINES = 40
+    #: Lines of random store values that :meth:`floor` writes, repeated along the axis.
+    BANK_LINES = 64
 
     def __init__(self, n_trials: int, n_lines: int, level: float = 0.01) -> None:
         kernel = HalfCarNoise(1, n_lines)
@@ -338,18 +344,61 @@ class NoiseStudy:
         self.noise = Perturbation((Proportional(level),), placement_masks(
             kernel.frfs, kernel.PAIRS, "all"))
         self.check_at = np.unique(np.linspace(0, n_lines - 1, self.CHECK_LINES).astype(int))
+        self._tasks = list(chunk_tasks(self.problem, [self._trials(0)],
+                                       threads=LocalBackend().task_threads).values())
+        n_rows = len(noise_method_names()) * len(self.problem.components)
+        self._bank = np.random.default_rng(0).random((n_rows, self.BANK_LINES, n_trials),
+                                                     np.float32)
         self._reference: tuple[np.ndarray, ...] | None = None
 
     def variants(self) -> dict[str, Callable[[], Any]]:
         """The study on every core and on one, one-trial-batches and the plain loop."""
         return {"pipeline": lambda: self._run(0),
                 "pipeline-1-thread": one_thread(self._run, batch_trials=0, threads=1),
-                "one-trial-batches": lambda: self._run(1), "loop": self.loop}
+                "one-trial-batches": lambda: self._run(1), "loop": self.loop,
+                "floor": self.floor}
+
+    def floor(self) -> None:
+        """The study without its coupling, on every core, chunked as the study is.
+
+        Per line chunk: every trial drawn as the study draws it (``draw_trials``
+        per batch, threads over the trials), each batch's share of the float32
+        stores written once (copied from random numbers made in advance, the same
+        every :attr:`BANK_LINES` lines), then the study's statistics of every row
+        (``row_statistics``, threads over the rows).  ``pipeline / floor`` is the
+        coupling's share; ``loop / floor`` bounds ``loop / pipeline`` for a free
+        coupling.
+        """
+        for task in self._tasks:
+            self._floor_chunk(self._trials(0), task)
+
+    def _floor_chunk(self, trials: TrialSet, task: ChunkTask) -> None:
+        """:meth:`floor` on the lines of one task."""
+        n_lines, bank = task.lines.stop - task.lines.start, self._bank
+        stores = [np.empty((bank.shape[0], n_lines, self.n_trials), np.float32)
+                  for _ in range(2)]
+
+        def draw(run: np.ndarray) -> None:
+            for first in range(run[0], run[-1] + 1, task.batch_trials):
+                batch = slice(first, min(first + task.batch_trials, run[-1] + 1))
+                draw_trials(self.problem, trials.noise, trials.seed, trials.key,
+                            range(batch.start, batch.stop), task.lines)
+                for store in stores:
+                    for start in range(0, n_lines, self.BANK_LINES):
+                        written = store[:, start:start + self.BANK_LINES, batch]
+                        written[...] = bank[:, :written.shape[1], batch]
+
+        with ThreadPoolExecutor(task.threads) as pool:
+            list(pool.map(draw, np.array_split(np.arange(self.n_trials), task.threads)))
+            list(pool.map(row_statistics, *stores))
+
+    def _trials(self, batch_trials: int) -> TrialSet:
+        return TrialSet(self.noise, self.SEED, self.KEY, self.n_trials, noise_method_names(),
+                        self.MEMORY_BUDGET_MB, batch_trials)
 
     def _run(self, batch_trials: int, threads: int = 0) -> tuple[np.ndarray, ...]:
-        trials = TrialSet(self.noise, self.SEED, self.KEY, self.n_trials, noise_method_names(),
-                          self.MEMORY_BUDGET_MB, batch_trials)
-        return run_trial_sets(self.problem, [trials], LocalBackend(threads=threads))[0]
+        return run_trial_sets(self.problem, [self._trials(batch_trials)],
+                              LocalBackend(threads=threads))[0]
 
     def loop(self, lines: slice | np.ndarray = slice(None)) -> tuple[np.ndarray, ...]:
         """The study's maths in plain numpy, one Python iteration per trial.

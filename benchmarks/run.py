@@ -81,7 +81,7 @@ VARIANTS = {
     "M20": _TWO + ("dense", "dense-1-thread", "floor"),
     "L": ("pipeline", "pipeline-1-thread", "dense", "floor"),
     "L-reduced": _TWO + ("dense", "floor"),
-    "MC": ("pipeline", "pipeline-1-thread", "one-trial-batches", "loop"),
+    "MC": ("pipeline", "pipeline-1-thread", "one-trial-batches", "loop", "floor"),
     "MC-kernel": ("pipeline", "loop", "loop-couple", "floor"),
     "cold-start": ("cold", "warm"),
 }
@@ -316,6 +316,8 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
          lambda v: True),
         ("(info) MC one-trial-batches / pipeline", speedup("MC", "one-trial-batches"),
          lambda v: True),
+        ("(info) MC loop / floor (loop / pipeline with a free coupling)",
+         speedup("MC", "loop", ("MC", "floor")), lambda v: True),
         ("(info) MC-kernel loop / pipeline", speedup("MC-kernel", "loop"), lambda v: True),
         ("(info) MC-kernel loop-couple / pipeline", speedup("MC-kernel", "loop-couple"),
          lambda v: True),
