@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -198,9 +198,23 @@ def _table(probes, translational, rotational):
     return table
 
 
+def diagonal_scaled_error(frf: FRF, reference: FRF) -> np.ndarray:
+    """``|H_ij - H_ref,ij| / sqrt(max_f |H_ref,ii| max_f |H_ref,jj|)`` per line and entry.
+
+    The scale of the round-off in entry ``ij`` is that of the driving points ``ii``
+    and ``jj`` it is computed from: a cross term many decades below them (a body
+    nearly symmetric about an axis) is judged against them, not against its own
+    small peak; a wrong transformation still errs by the size of the entries.
+    """
+    values = frf.select(reference.outputs, reference.inputs).values
+    peak = np.abs(np.diagonal(reference.values, axis1=1, axis2=2)).max(axis=0)
+    return np.abs(values - reference.values) / np.sqrt(peak[:, None] * peak[None, :])
+
+
 @settings(max_examples=8, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(layouts())
+@example((75739568, 9, 8, 0, 0))   # a cross term 5e-4 of the diagonal: 1e-8 of its own peak
 def test_random_layouts_couple_exactly(layout):
     seed, n_channels, n_impacts, rotation_sensors, moment_impacts = layout
     rng = np.random.default_rng(seed)
@@ -219,8 +233,8 @@ def test_random_layouts_couple_exactly(layout):
                          np.r_[p.direction, np.cross(p.position - point, p.direction)]
                          for p in side])
         singular = np.linalg.svd(rows, compute_uv=False)
-        # well observed: roundoff grows with cond(R), and entries near zero are judged
-        # against their own largest value, so cond(R) < 100 keeps exact data at 1e-8
+        # well observed: roundoff grows with cond(R); cond(R) < 100 keeps exact data
+        # at 1e-8 of the driving points
         assume(singular[-1] / singular[0] > 1e-2)
     free = RigidModel((body,), (), name="body")
     measured = measure(free.model(), free.positions, FREQUENCY[::4], *probes)
@@ -233,7 +247,8 @@ def test_random_layouts_couple_exactly(layout):
                      vp_pairs([1], lambda g: 2), outputs=node_dofs(2), inputs=node_dofs(2))
     truth = merge_models([free.model(), base.model()],
                          dict(zip(node_dofs(1), node_dofs(2)))).frf(FREQUENCY[::4])
-    assert relative_error(coupled, truth.select(node_dofs(2), node_dofs(2))).max() < 1e-8
+    assert diagonal_scaled_error(coupled, truth.select(node_dofs(2), node_dofs(2))
+                                 ).max() < 1e-8
     _, points = transform_substructure(measured, **tables)
     for specific, n in ((points[0].specific_sensor, n_channels),
                         (points[0].specific_impact, n_impacts)):
