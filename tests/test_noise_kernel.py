@@ -186,6 +186,16 @@ def test_dropping_the_needless_copies_changes_no_bit(monkeypatch):
         np.testing.assert_array_equal(fewer, more)
 
 
+def test_a_program_sums_only_with_unit_signs():
+    """Sums are ``MSUB`` by the constant registers +-1: another factor is refused."""
+    build = program._Builder([np.ones((2, 2), dtype=bool)], np.zeros(1, dtype=bool))
+    dst, value = build.block(0, 0, 0), build.block(0, 1, 1)
+    assert build.add(dst, value, -1.0) == dst
+    assert build.ops[-1] == (program.MSUB, dst, value, program.ONE)
+    with pytest.raises(ValueError, match="sign"):
+        build.add(dst, value, 0.5)
+
+
 def test_an_entry_zero_in_the_clean_blocks_but_not_in_a_batch_is_coupled():
     problem = half_car_problem(np.linspace(0.05, 30.0, 60))
     blocks = draw_trials(problem, proportional_everywhere(problem, 0.02), 5, (0, 0), range(4))

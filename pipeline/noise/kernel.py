@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from pipeline.noise.program import ACC, COPY, MSUB, MUL, ONE, PIVOT, RECIP, SWAP
+from pipeline.noise.program import COPY, MINUS_ONE, MSUB, MUL, ONE, PIVOT, RECIP, SWAP
 
 #: Lanes per tile: every register of a tile stays in the core's cache (a
 #: compile-time constant of the kernel).
@@ -76,7 +76,8 @@ class Scratch(NamedTuple):
     ----------
     regs : ndarray, shape (2 * n_registers, TILE)
         Row ``2 r`` the real and ``2 r + 1`` the imaginary parts of register ``r``;
-        zero where the program never writes (``ZERO``).
+        the constant registers (``ZERO``, ``ONE``, ``MINUS_ONE``), which the
+        program never writes, hold their values.
     select : ndarray of bool, shape (TILE,)
         The lanes that the last ``PIVOT`` selected.
     largest : ndarray, shape (n_methods, TILE)
@@ -95,9 +96,12 @@ class Scratch(NamedTuple):
 
     @classmethod
     def of(cls, n_registers: int, n_methods: int) -> Scratch:
-        """Zeroed working arrays for a program with ``n_registers`` registers."""
-        return cls(np.zeros((2 * n_registers, TILE)), np.zeros(TILE, dtype=bool),
-                   np.zeros((n_methods, TILE)), np.zeros((2, TILE)), np.zeros((3, TILE)))
+        """Working arrays for a program with ``n_registers`` registers: zeros, but
+        the real parts of the constants ``ONE`` and ``MINUS_ONE``."""
+        regs = np.zeros((2 * n_registers, TILE))
+        regs[2 * ONE], regs[2 * MINUS_ONE] = 1.0, -1.0
+        return cls(regs, np.zeros(TILE, dtype=bool), np.zeros((n_methods, TILE)),
+                   np.zeros((2, TILE)), np.zeros((3, TILE)))
 
 
 # ------------------------------------------------------------ compiled part
@@ -157,10 +161,6 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                         regs[2 * d, lane] -= regs[2 * a, lane] * regs[2 * b, lane] - regs[2 * a + 1, lane] * regs[2 * b + 1, lane]
                     for lane in range(TILE):
                         regs[2 * d + 1, lane] -= regs[2 * a, lane] * regs[2 * b + 1, lane] + regs[2 * a + 1, lane] * regs[2 * b, lane]
-                elif code == ACC:
-                    for lane in range(TILE):
-                        regs[2 * d, lane] += scale[o] * regs[2 * a, lane]
-                        regs[2 * d + 1, lane] += scale[o] * regs[2 * a + 1, lane]
                 elif code == COPY:
                     for lane in range(TILE):
                         regs[2 * d, lane] = scale[o] * regs[2 * a, lane]
@@ -187,9 +187,6 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                         ar, ai = regs[2 * a, lane], regs[2 * a + 1, lane]
                         size = ar * ar + ai * ai
                         regs[2 * d, lane], regs[2 * d + 1, lane] = ar / size, -ai / size
-                elif code == ONE:
-                    for lane in range(TILE):
-                        regs[2 * d, lane], regs[2 * d + 1, lane] = 1.0, 0.0
             for q in range(results.shape[1]):
                 for r in range(rows):   # H_exact and 1 / |H_exact| on every lane of a line
                     xr, xi, s = exact[0, q, line0 + r], exact[1, q, line0 + r], inverse[q, line0 + r]

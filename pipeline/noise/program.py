@@ -47,9 +47,9 @@ import numpy as np
 from pipeline import registry
 
 # operation codes of the interpreter (pipeline.noise.kernel.run_program)
-COPY, ACC, ONE, RECIP, MUL, MSUB, PIVOT, SWAP = range(8)
-#: Register that is never written: the constant zero.
-ZERO = 0
+COPY, RECIP, MUL, MSUB, PIVOT, SWAP = range(6)
+#: Registers that are never written: the constants 0, 1 and -1 (set with the scratch).
+ZERO, ONE, MINUS_ONE = CONSTANTS = (0, 1, 2)
 
 Cell = int | None       # a register, or None for an entry that is structurally zero
 Term = tuple[int, int, int, float]
@@ -63,7 +63,8 @@ class Program(NamedTuple):
     ops : ndarray of int, shape (n_ops, 4)
         ``(code, dst, a, b)`` per operation, in order.
     scale : ndarray of float, shape (n_ops,)
-        Real factor of ``COPY`` and ``ACC`` (``dst = s a``, ``dst += s a``).
+        Real factor of ``COPY`` (``dst = s a``); sums are ``MSUB`` by a constant
+        register (``dst -= a (-1)``).
     loads : ndarray of int, shape (n_loads, 4)
         ``(substructure, row, col, register)``: block entries read into registers.
     bushings : ndarray of int, shape (n_bushing_loads, 2)
@@ -123,7 +124,7 @@ class _Builder:
         self.loads: dict[tuple[int, int, int], int] = {}
         self.bushing_loads: dict[int, int] = {}
         self.nonzero, self.flexible = nonzero, flexible
-        self.n_registers = ZERO + 1
+        self.n_registers = len(CONSTANTS)
 
     def new(self) -> int:
         self.n_registers += 1
@@ -159,16 +160,22 @@ class _Builder:
             return None
         dst = self.emit(COPY, self.new(), present[0][0], scale=present[0][1])
         for cell, sign in present[1:]:
-            self.emit(ACC, dst, cell, scale=sign)
+            self.add(dst, cell, sign)
         return dst
 
     def add(self, dst: Cell, value: Cell, sign: float = 1.0) -> Cell:
-        """``dst + sign * value`` in ``dst`` (a fresh register where ``dst`` is zero)."""
+        """``dst + sign * value`` in ``dst`` (a fresh register where ``dst`` is zero).
+
+        ``sign`` is +1 or -1 (Boolean constraints): the sum is ``dst -= value *
+        (-sign)``, exact in any rounding (the product by a constant is).
+        """
         if value is None:
             return dst
         if dst is None:
             return self.emit(COPY, self.new(), value, scale=sign)
-        return self.emit(ACC, dst, value, scale=sign)
+        if sign not in (1.0, -1.0):
+            raise ValueError(f"a program sums with sign +1 or -1, got {sign}")
+        return self.emit(MSUB, dst, value, MINUS_ONE if sign > 0 else ONE)
 
     def subtract_product(self, dst: Cell, a: Cell, b: Cell) -> Cell:
         """``dst - a b`` in ``dst`` (a fresh register where ``dst`` is zero)."""
@@ -224,7 +231,7 @@ class _Builder:
 
     def identity(self, n: int, columns: Sequence[int]) -> list[list[Cell]]:
         """Columns ``columns`` of the n x n identity."""
-        return [[self.emit(ONE, self.new()) if i == c else None for c in columns]
+        return [[self.emit(COPY, self.new(), ONE) if i == c else None for c in columns]
                 for i in range(n)]
 
 
@@ -300,8 +307,9 @@ def _coalesce(build: _Builder, results: np.ndarray) -> np.ndarray:
     """Drop every plain copy (``COPY`` with scale 1) whose two registers can be one.
 
     A copy ``d = a`` can go, and ``d`` be read as ``a`` from then on, when ``a``
-    is not used after it (the copy only renames) or when neither is written after
-    it (both hold the same value to the end).  ``d`` is fresh at its copy (the
+    is not used after it (the copy only renames; never a constant register, which
+    must keep its value for the next tile) or when neither is written after it
+    (both hold the same value to the end).  ``d`` is fresh at its copy (the
     builder gives every copy a new register), so nothing before it changes.  The
     builder's copies are safe defaults: an entry or a solve's operand is copied
     because it *might* be changed in place; this pass keeps the copies where it is.
@@ -324,8 +332,9 @@ def _coalesce(build: _Builder, results: np.ndarray) -> np.ndarray:
     kept_ops, kept_scale = [], []
     for o, (op, factor) in enumerate(zip(ops, scale)):
         code, d, a, b = (op[0],) + tuple(alias.get(reg, reg) for reg in op[1:])
-        if code == COPY and factor == 1.0 and a != ZERO and (
-                last_use[a] == o or max(last_write.get(a, -1), last_write.get(d, -1)) <= o):
+        if code == COPY and factor == 1.0 and (
+                (last_use[a] == o and a not in CONSTANTS)
+                or max(last_write.get(a, -1), last_write.get(d, -1)) <= o):
             alias[d] = a
             last_use[a] = max(last_use[a], last_use[d])
             last_write[a] = max(last_write.get(a, -1), last_write.get(d, -1))
@@ -342,7 +351,7 @@ def _allocate(build: _Builder, results: np.ndarray) -> Program:
 
     Every register the builder made holds one value from its first write (or load)
     to its last use; by then the register is free for a later value (linear scan).
-    The results stay to the end, and ``ZERO`` stays itself.  Fewer registers keep a
+    The results stay to the end, and the constant registers stay themselves.  Fewer registers keep a
     tile's working set in the core's first-level cache.
     """
     operands = [(o, (d, a, b)) for o, (_, d, a, b) in enumerate(build.ops)]
@@ -351,7 +360,7 @@ def _allocate(build: _Builder, results: np.ndarray) -> Program:
         for reg in regs:
             last[reg] = max(last.get(reg, -1), o)
     loaded = list(build.loads.values()) + list(build.bushing_loads.values())
-    where, free, size = {ZERO: ZERO}, [], ZERO + 1
+    where, free, size = {reg: reg for reg in CONSTANTS}, [], len(CONSTANTS)
 
     def place(reg: int) -> None:
         nonlocal size
@@ -363,7 +372,7 @@ def _allocate(build: _Builder, results: np.ndarray) -> Program:
     for o, regs in operands:
         for reg in regs:
             place(reg)
-        for reg in set(regs) - {ZERO}:
+        for reg in set(regs) - set(CONSTANTS):
             if last[reg] == o:
                 free.append(where[reg])
     ops = [(code, where[d], where[a], where[b]) for code, d, a, b in build.ops]
