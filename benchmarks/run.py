@@ -69,7 +69,7 @@ CASES: dict[str, tuple[Any, Any, int, str]] = {
     "MC-kernel": ((1000, 3000), (20, 300), 3,
                   "its coupling step alone: the four methods on trials x lines "
                   "(noise.problem.couple_all)"),
-    "cold-start": (1.0, 0.02, 2,
+    "cold-start": (1.0, 0.02, 5,
                    "grcfbs run data/half_car_noise.toml in a new process, numba's cache "
                    "empty (cold) and filled (warm)"),
 }
