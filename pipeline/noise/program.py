@@ -39,7 +39,7 @@ a branch), then back substitution.  Only the requested components are formed.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -342,8 +342,12 @@ def _coalesce(build: _Builder, results: np.ndarray) -> np.ndarray:
         kept_ops.append((code, d, a, b))
         kept_scale.append(factor)
     build.ops, build.scale = kept_ops, kept_scale
-    return np.vectorize(lambda reg: alias.get(reg, reg), otypes=[np.intp])(results) \
-        if results.size else results
+    return _renamed(results, lambda reg: alias.get(reg, reg))
+
+
+def _renamed(results: np.ndarray, name: Callable[[int], int]) -> np.ndarray:
+    """``results`` (registers, any shape) with every register replaced by ``name(reg)``."""
+    return np.vectorize(name, otypes=[np.intp])(results) if results.size else results
 
 
 def _allocate(build: _Builder, results: np.ndarray) -> Program:
@@ -382,8 +386,7 @@ def _allocate(build: _Builder, results: np.ndarray) -> Program:
                             dtype=np.intp).reshape(-1, 4),
                    np.array([(pair, where[reg]) for pair, reg in build.bushing_loads.items()],
                             dtype=np.intp).reshape(-1, 2),
-                   np.vectorize(where.__getitem__, otypes=[np.intp])(results)
-                   if results.size else results, size)
+                   _renamed(results, where.__getitem__), size)
 
 
 def _primal(build: _Builder, tables: CouplingTables, used_cols: Sequence[int]
