@@ -156,3 +156,39 @@ def test_a_run_of_lines_draws_the_numbers_of_the_whole_axis(lines):
         for a, b in zip(whole, part):
             assert b.shape == (2, lines.stop - lines.start) + a.shape[2:]
             np.testing.assert_array_equal(b, a[:, lines])
+
+
+def test_structural_zeros_draw_no_numbers():
+    """The suspension's front/rear cross terms are zero on every line: the study's draws
+    leave them zero and give the nonzero entries, in row-major order, the stream's
+    numbers one after another (8 complex numbers per line, not 16), after the body's 4."""
+    problem = half_car_problem(FREQUENCY)
+    block = problem.blocks[1]
+    support = np.any(block != 0, axis=0)
+    assert support.sum() == 8
+    noise = Perturbation((Proportional(0.01),),
+                         placement_masks(problem.assembly.frfs, INTERFACES, "all"))
+    noisy = noise.draw_trials(problem.blocks, FREQUENCY, [TrialRandom(3, (0, 0, 4))])[1][0]
+    assert np.all(noisy[:, ~support] == 0)
+    stream = TrialRandom(3, (0, 0, 4)).block(0)
+    stream.standard_normal((FREQUENCY.size, 2, 2, 2))        # the body's
+    pairs = stream.standard_normal((FREQUENCY.size, 8, 2))
+    z = (pairs[..., 0] + 1j * pairs[..., 1]) * np.sqrt(0.5)
+    expected = block[:, support] + 0.01 * np.abs(block[:, support]) * z
+    np.testing.assert_allclose(noisy[:, support], expected, rtol=1e-15, atol=0)
+
+
+def test_a_model_that_fills_zeros_makes_the_next_draw_for_them():
+    """The simulated test rig measures noise where the true FRF is zero, so proportional
+    noise after it draws for every entry, the former zeros included."""
+    frequency = np.linspace(0.5, 30.0, 120)
+    problem = half_car_problem(frequency)
+    masks = placement_masks(problem.assembly.frfs, INTERFACES, "all")
+    rig = Perturbation((TestRig(0.05, averages=4),), masks)
+    both = Perturbation((TestRig(0.05, averages=4), Proportional(0.01)), masks)
+    measured = rig.draw_trials(problem.blocks, frequency, [TrialRandom(2, (0, 0, 1))])[1][0]
+    noisy = both.draw_trials(problem.blocks, frequency, [TrialRandom(2, (0, 0, 1))])[1][0]
+    zero = ~np.any(problem.blocks[1] != 0, axis=0)
+    assert np.all(measured[:, zero] != 0)
+    relative = np.abs(noisy[:, zero] - measured[:, zero]) / np.abs(measured[:, zero])
+    assert np.sqrt(np.mean(relative**2)) == pytest.approx(0.01, rel=0.1)

@@ -50,6 +50,9 @@ class NoiseModel(ABC):
     #: Whether the noise on a line depends only on the values on that line (then a
     #: chunk of lines is perturbed without the rest of the axis).
     line_local: ClassVar[bool] = True
+    #: Whether an entry that is zero on every line stays zero (a structural zero,
+    #: such as a cross term of two uncoupled corners, then draws no noise).
+    keeps_zeros: ClassVar[bool] = False
 
     @abstractmethod
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
@@ -71,8 +74,8 @@ class NoiseModel(ABC):
         """
 
     def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       trials: Sequence[TrialRandom], lines: slice, n_lines: int
-                       ) -> np.ndarray:
+                       trials: Sequence[TrialRandom], lines: slice, n_lines: int,
+                       support: np.ndarray) -> np.ndarray:
         """Noisy copies for a batch of trials on a run of lines (the study's draws).
 
         Parameters
@@ -88,6 +91,10 @@ class NoiseModel(ABC):
             :attr:`line_local`.
         n_lines : int
             Lines of the whole axis.
+        support : ndarray of bool, shape (n_out, n_in)
+            Entries that may be nonzero; the others are zero on every line of the
+            whole axis (structural zeros), which a model that :attr:`keeps_zeros`
+            need not draw for.
 
         Returns
         -------
@@ -110,9 +117,13 @@ class NoiseModel(ABC):
 class AdditiveGaussian(NoiseModel):
     """Independent circular complex Gaussian error per entry, line and trial.
 
-    Subclasses give its standard deviation (:meth:`std`); drawing and the
-    first-order variance are shared.
+    Subclasses give its standard deviation (:meth:`std`), zero where the entry is
+    zero on every line; drawing and the first-order variance are shared.  The
+    study's draws (:meth:`perturb_trials`) skip the structural zeros: their error
+    is zero whatever is drawn.
     """
+
+    keeps_zeros: ClassVar[bool] = True
 
     @abstractmethod
     def std(self, values: np.ndarray) -> np.ndarray:
@@ -123,9 +134,20 @@ class AdditiveGaussian(NoiseModel):
         return values + self.std(values) * complex_normal(rng, values.shape)
 
     def perturb_trials(self, values: np.ndarray, frequency: np.ndarray,
-                       trials: Sequence[TrialRandom], lines: slice, n_lines: int
-                       ) -> np.ndarray:
-        return line_normals(trials, lines, values.shape[-2:], n_lines, self.std(values), values)
+                       trials: Sequence[TrialRandom], lines: slice, n_lines: int,
+                       support: np.ndarray) -> np.ndarray:
+        if support.all():
+            return line_normals(trials, lines, values.shape[-2:], n_lines, self.std(values),
+                                values)
+        drawn = np.flatnonzero(support)   # each trial's numbers placed while in cache
+        std, clean = (np.broadcast_to(a, values.shape).reshape(values.shape[:-2] + (-1,))[..., drawn]
+                      for a in (self.std(values), values))
+        noisy = np.zeros((len(trials),) + values.shape[-3:], dtype=np.complex128)
+        for t, (trial, out) in enumerate(zip(trials, noisy)):
+            out.reshape(out.shape[0], -1)[:, drawn] = line_normals(
+                [trial], lines, drawn.shape, n_lines, std[t] if std.ndim > 2 else std,
+                clean[t] if clean.ndim > 2 else clean)[0]
+        return noisy
 
     def variance(self, values: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.std(values) ** 2, values.shape)
@@ -157,6 +179,7 @@ class Calibration(NoiseModel):
     """Real gain errors per response and reference channel, constant over frequency."""
 
     level: float
+    keeps_zeros: ClassVar[bool] = True
 
     def perturb(self, values: np.ndarray, frequency: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:

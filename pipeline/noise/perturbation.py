@@ -139,9 +139,11 @@ class Perturbation:
         noisy = []
         for block, mask in zip(blocks, self.masks):
             values = clean = block[span]
+            support = np.any(block != 0, axis=0)
             for model in self.models:
                 values = model.perturb_trials(values, frequency[span], trials, span,
-                                              frequency.size)
+                                              frequency.size, support)
+                support = support if model.keeps_zeros else np.ones_like(support)
             if not mask.all():
                 values = np.where(mask, values, clean)
             if self.reciprocal:

@@ -10,6 +10,7 @@ trial's ``whole`` generator.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cached_property
 
 import numpy as np
 
@@ -38,8 +39,12 @@ class TrialRandom:
 
     def __init__(self, seed: int, key: Sequence[int]) -> None:
         self.seed, self.key = seed, tuple(key)
-        self.whole = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=self.key))
         self._blocks: dict[int, np.random.Generator] = {}
+
+    @cached_property
+    def whole(self) -> np.random.Generator:
+        """The generator of the draws that span the whole axis."""
+        return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=self.key))
 
     def block(self, index: int) -> np.random.Generator:
         """The generator of lines ``index * STREAM_LINES`` to ``(index + 1) * STREAM_LINES``."""
