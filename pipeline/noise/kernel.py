@@ -155,38 +155,38 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                         for k in range(width):
                             regs[2 * bushings[q, 1] + part, r * width + k] = value
             for o in range(ops.shape[0]):
-                code, d, a, b = ops[o, 0], ops[o, 1], ops[o, 2], ops[o, 3]
+                code, d, a, b = ops[o, 0], 2 * ops[o, 1], 2 * ops[o, 2], 2 * ops[o, 3]
                 if code == MSUB:  # one store per loop: few enough aliasing checks to vectorise
                     for lane in range(TILE):
-                        regs[2 * d, lane] -= regs[2 * a, lane] * regs[2 * b, lane] - regs[2 * a + 1, lane] * regs[2 * b + 1, lane]
+                        regs[d, lane] -= regs[a, lane] * regs[b, lane] - regs[a + 1, lane] * regs[b + 1, lane]
                     for lane in range(TILE):
-                        regs[2 * d + 1, lane] -= regs[2 * a, lane] * regs[2 * b + 1, lane] + regs[2 * a + 1, lane] * regs[2 * b, lane]
+                        regs[d + 1, lane] -= regs[a, lane] * regs[b + 1, lane] + regs[a + 1, lane] * regs[b, lane]
                 elif code == COPY:
                     for lane in range(TILE):
-                        regs[2 * d, lane] = scale[o] * regs[2 * a, lane]
-                        regs[2 * d + 1, lane] = scale[o] * regs[2 * a + 1, lane]
+                        regs[d, lane] = scale[o] * regs[a, lane]
+                        regs[d + 1, lane] = scale[o] * regs[a + 1, lane]
                 elif code == MUL:
                     for lane in range(TILE):
-                        ar, ai = regs[2 * a, lane], regs[2 * a + 1, lane]
-                        br, bi = regs[2 * b, lane], regs[2 * b + 1, lane]
-                        regs[2 * d, lane] = ar * br - ai * bi
-                        regs[2 * d + 1, lane] = ar * bi + ai * br
+                        ar, ai = regs[a, lane], regs[a + 1, lane]
+                        br, bi = regs[b, lane], regs[b + 1, lane]
+                        regs[d, lane] = ar * br - ai * bi
+                        regs[d + 1, lane] = ar * bi + ai * br
                 elif code == PIVOT:
                     for lane in range(TILE):
-                        ar, ai = regs[2 * a, lane], regs[2 * a + 1, lane]
-                        br, bi = regs[2 * b, lane], regs[2 * b + 1, lane]
+                        ar, ai = regs[a, lane], regs[a + 1, lane]
+                        br, bi = regs[b, lane], regs[b + 1, lane]
                         select[lane] = ar * ar + ai * ai > br * br + bi * bi
                 elif code == SWAP:
                     for part in range(2):
                         for lane in range(TILE):
-                            x, y = regs[2 * a + part, lane], regs[2 * b + part, lane]
-                            regs[2 * a + part, lane] = y if select[lane] else x
-                            regs[2 * b + part, lane] = x if select[lane] else y
+                            x, y = regs[a + part, lane], regs[b + part, lane]
+                            regs[a + part, lane] = y if select[lane] else x
+                            regs[b + part, lane] = x if select[lane] else y
                 elif code == RECIP:
                     for lane in range(TILE):
-                        ar, ai = regs[2 * a, lane], regs[2 * a + 1, lane]
+                        ar, ai = regs[a, lane], regs[a + 1, lane]
                         size = ar * ar + ai * ai
-                        regs[2 * d, lane], regs[2 * d + 1, lane] = ar / size, -ai / size
+                        regs[d, lane], regs[d + 1, lane] = ar / size, -ai / size
             for q in range(results.shape[1]):
                 for r in range(rows):   # H_exact and 1 / |H_exact| on every lane of a line
                     xr, xi, s = exact[0, q, line0 + r], exact[1, q, line0 + r], inverse[q, line0 + r]
