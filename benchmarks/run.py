@@ -42,6 +42,7 @@ import statistics
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -206,7 +207,27 @@ def machine() -> dict[str, Any]:
                                for pool in threadpoolctl.threadpool_info()]
     except ImportError:
         info["threadpools"] = "threadpoolctl not installed"
+    info["memory_copy_speedup"] = round(copy_speedup(info["cores_available"]), 2)
     return info
+
+
+def copy_speedup(threads: int, size_mib: int = 512, repeat: int = 3) -> float:
+    """How much faster ``threads`` threads copy ``size_mib`` MiB than one (best of ``repeat``).
+
+    The bound of any thread speed-up of work limited by memory traffic, as the
+    streamed ``L`` and the output writes of ``M20`` are.
+    """
+    source = np.ones(size_mib * 2**17)
+    target = np.empty_like(source)
+    best = {}
+    for count in (1, threads) * repeat:
+        bounds = np.linspace(0, source.size, count + 1).astype(int)
+        start = time.perf_counter()
+        with ThreadPoolExecutor(count) as pool:
+            list(pool.map(lambda a, b: np.copyto(target[a:b], source[a:b]), bounds[:-1],
+                          bounds[1:]))
+        best[count] = min(best.get(count, np.inf), time.perf_counter() - start)
+    return best[1] / best[threads]
 
 
 def measure(case: str, quick: bool, repeat: int, blas_threads: int) -> list[dict[str, Any]]:
@@ -344,7 +365,8 @@ def readme_text(argv: list[str], info: dict[str, Any], rows: list[dict[str, Any]
     machine_line = (f"{info.get('cpu', '?')}, {info['cores_available']} cores, "
                     f"{info.get('memory_gb', '?')} GB; Python {info['python']}, numpy "
                     f"{info['numpy']}, BLAS {blas.get('name', '?')} {blas.get('version', '')}; "
-                    f"load average {info.get('load_average_1_5_15min', ['?'])[0]} before, "
+                    f"a {info['cores_available']}-thread memory copy "
+                    f"{info.get('memory_copy_speedup', '?')}x as fast as one; load average {info.get('load_average_1_5_15min', ['?'])[0]} before, "
                     f"{info.get('load_average_after', ['?'])[0]} after")
     measured = [t for t in found if t["value"] is not None]
     return "\n".join([f"`{command}` on {machine_line}:", "", table(rows, quick), "",
