@@ -43,14 +43,18 @@ def _with_scheduler(config: StudyConfig, scheduler: str | None) -> StudyConfig:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from pipeline.config import load_config
+
+    config = _with_scheduler(load_config(args.config or default_config()), args.scheduler)
+    if config.noise is not None:   # numba compiles the noise kernel while the rest loads
+        from pipeline.noise.kernel_plan import warm_up
+        warm_up(len(config.substructures))
     from pipeline import plan as planning
     from pipeline import study, sweep
     from pipeline.compute import open_backend
-    from pipeline.config import load_config
     from pipeline.io.run_folder import run_lock
     from pipeline.outputs import refuse_existing
 
-    config = _with_scheduler(load_config(args.config or default_config()), args.scheduler)
     is_sweep = config.sweep is not None
     prepare, run, write = ((sweep.prepare_sweep, sweep.run_sweep, sweep.write_sweep_outputs)
                            if is_sweep else (planning.prepare, study.run, study.write_outputs))

@@ -14,8 +14,8 @@ from pipeline.noise.models import Proportional
 from pipeline.noise.perturbation import Perturbation, placement_masks
 from pipeline.coupling.plan import DEFAULT_PLAN
 from pipeline.noise import program
-from pipeline.noise.kernel import root_mean_square
-from pipeline.noise.kernel_plan import KernelPlan, couple_and_store
+from pipeline.noise.kernel import root_mean_square, run_program
+from pipeline.noise.kernel_plan import KernelPlan, couple_and_store, warm_up
 from pipeline.registry import noise_method_names
 from pipeline.noise.problem import NoiseProblem, couple_all, draw_trials
 from pipeline.noise.statistics import store_errors
@@ -202,3 +202,24 @@ def test_an_entry_zero_in_the_clean_blocks_but_not_in_a_batch_is_coupled():
     assert (problem.assembly.frfs[1].values[:, 0, 1] == 0).all()
     blocks[1][..., 0, 1] = 0.05 * blocks[1][..., 0, 0]     # the corners coupled in the data
     _assert_same(problem, blocks, noise_method_names(), ("lm-fbs", "jetmundsen-measured", "primal"))
+
+
+@pytest.mark.parametrize("n_blocks", [2, 3])
+def test_the_warm_up_compiles_what_the_studies_call(n_blocks):
+    """After warm_up, coupling half-car or three-substructure trials (blocks strided
+    views included) compiles nothing more: one specialisation per substructure count."""
+    warm_up(n_blocks).join()
+    compiled = set(run_program.signatures)
+    if n_blocks == 2:
+        problem = half_car_problem(np.linspace(0.05, 30.0, 40))
+        blocks = draw_trials(problem, proportional_everywhere(problem, 0.02), 5, (0, 0), range(3))
+        strided = [b[:, ::2] for b in blocks]
+        exact = problem.exact_components().T[:, ::2]
+        plan = KernelPlan.of(problem.assembly, problem.outputs, problem.inputs,
+                             problem.component_index(), noise_method_names())
+        store = np.empty((4, len(problem.components), 20, 3), np.float32)
+        couple_and_store(plan, strided, slice(0, 20), exact, np.abs(exact).max(axis=1), store,
+                         store.copy(), 0)
+    else:
+        test_kernel_matches_on_three_substructures()
+    assert set(run_program.signatures) == compiled

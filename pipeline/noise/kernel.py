@@ -18,8 +18,9 @@ the ``(method, component, line, trial)`` stores, and the statistics sort each
 line's trials where they lie.
 
 The interpreter is the same function for every problem, so numba compiles it
-once per Python environment (cached on disk; the benchmark's cold-start case
-measures what that costs), whatever the number of substructures, DoFs or methods.
+once per Python environment and number of substructures (cached on disk; the
+benchmark's cold-start case measures what that costs), whatever the DoFs or
+methods; :func:`pipeline.noise.kernel_plan.warm_up` compiles it ahead of a study.
 """
 
 

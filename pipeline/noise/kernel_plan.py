@@ -5,13 +5,20 @@ the tables of :class:`pipeline.noise.program.CouplingTables`, once per problem;
 :func:`couple_and_store` runs the kernel on a batch of trials with the program
 for the block entries that are nonzero in the batch (built on first use and kept
 on the plan: one per pattern of structural zeros).
+
+The kernel's arguments are always C-contiguous (:func:`_arguments`), so numba
+compiles one specialisation per number of substructures, and :func:`warm_up`
+can compile it before a study needs it.
 """
 
 from __future__ import annotations
 
+import logging
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from pipeline import registry
@@ -20,8 +27,8 @@ from pipeline.coupling.jetmundsen import interface_sides
 from pipeline.coupling.plan import DEFAULT_PLAN, CouplingPlan
 from pipeline.coupling.primal import assembled_dofs
 from pipeline.errors import DimensionError
-from pipeline.noise.kernel import KernelBatch, Scratch, run_program
-from pipeline.noise.program import CouplingTables, Program, Term, build_program
+from pipeline.noise.kernel import KernelBatch, Scratch, root_mean_square, run_program
+from pipeline.noise.program import CONSTANTS, CouplingTables, Program, Term, build_program
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,15 +162,65 @@ def couple_and_store(plan: KernelPlan, blocks: Sequence[np.ndarray], lines: slic
     ndarray, shape (n_methods,)
         Largest ``|H_m - H_first| / max_f |H_exact|`` of the batch per method.
     """
-    n_batch, bushing = blocks[0].shape[0], plan.bushing[lines]
+    bushing = plan.bushing[lines]
     _check_shapes(plan, blocks, bushing, exact, error, magnitude, first)
-    differences = np.zeros((n_batch, len(plan.methods)))
-    program = plan.program(blocks)
-    run_program(program, tuple(blocks),
-                KernelBatch(_parts(bushing), _parts(exact), 1.0 / np.abs(exact), peak, error,
-                            magnitude, first, differences),
-                Scratch.of(program.n_registers, len(plan.methods)))
-    return differences.max(axis=0, initial=0.0)
+    arguments = _arguments(plan.program(blocks), blocks, bushing, exact, peak, error,
+                           magnitude, first, len(plan.methods))
+    run_program(*arguments)
+    return arguments[2].differences.max(axis=0, initial=0.0)
+
+
+def _arguments(program: Program, blocks: Sequence[np.ndarray], bushing: np.ndarray,
+               exact: np.ndarray, peak: np.ndarray, error: np.ndarray, magnitude: np.ndarray,
+               first: int, n_methods: int) -> tuple[Program, tuple[np.ndarray, ...],
+                                                    KernelBatch, Scratch]:
+    """``run_program``'s arguments (those of :func:`couple_and_store`), all C-contiguous.
+
+    A block that is a strided view (noise drawn on the whole axis, a chunk of it
+    kept) is copied: cheaper than numba compiling another specialisation.
+    """
+    contiguous = np.ascontiguousarray
+    batch = KernelBatch(_parts(bushing), _parts(exact), contiguous(1.0 / np.abs(exact)),
+                        contiguous(peak), error, magnitude, first,
+                        np.zeros((blocks[0].shape[0], n_methods)))
+    return (program, tuple(contiguous(b) for b in blocks), batch,
+            Scratch.of(program.n_registers, n_methods))
+
+
+def warm_up(n_blocks: int) -> threading.Thread:
+    """Compile the kernel for ``n_blocks`` substructures in a background thread.
+
+    The first noise study in a new environment then overlaps numba's compilation
+    (with a filled cache: its loading) with what comes before its first batch
+    (imports, planning, the exact solution, the first draws); the kernel's first
+    call waits for the thread.  A study whose system is too large for the kernel
+    does not use what this compiles.
+
+    Returns
+    -------
+    threading.Thread
+        The started (daemon) thread.
+    """
+    store = np.zeros((1, 0, 1, 1), np.float32)
+    program = Program(np.zeros((0, 4), np.intp), np.zeros(0), np.zeros((0, 4), np.intp),
+                      np.zeros((0, 2), np.intp), np.zeros((1, 0), np.intp), len(CONSTANTS))
+    arguments = _arguments(program, [np.zeros((1, 1, 1, 1), np.complex128)] * n_blocks,
+                           np.zeros((1, 0), np.complex128), np.zeros((0, 1), np.complex128),
+                           np.zeros(0), store, store, 0, 1)
+    signatures = [(run_program, tuple(numba.typeof(a) for a in arguments)),
+                  (root_mean_square, (numba.typeof(np.zeros((1, 1), np.float32)),
+                                      numba.typeof(np.zeros(1))))]
+
+    def compile_all() -> None:
+        try:
+            for function, signature in signatures:
+                function.compile(signature)
+        except Exception:   # e.g. NUMBA_DISABLE_JIT: the first call compiles, or raises, itself
+            logging.getLogger(__name__).debug("kernel warm-up failed", exc_info=True)
+
+    thread = threading.Thread(target=compile_all, name="grcfbs-kernel-compile", daemon=True)
+    thread.start()
+    return thread
 
 
 def _check_shapes(plan: KernelPlan, blocks: Sequence[np.ndarray], bushing: np.ndarray,
