@@ -78,6 +78,7 @@ from pipeline.noise.perturbation import Perturbation, placement_masks
 from pipeline.noise.streams import TrialRandom
 from pipeline.registry import noise_method_names
 from pipeline.noise.engine import ChunkTask, TrialSet, chunk_tasks, run_trial_sets
+from pipeline.noise.kernel_plan import warm_up
 from pipeline.noise.problem import NoiseProblem, couple_all, draw_trials
 from pipeline.noise.statistics import BAND_QUANTILES, STORE_DTYPE, row_statistics
 
@@ -328,7 +329,9 @@ class NoiseStudy:
     by default (trials batched, ``batch_trials=0``, on every core of the machine),
     ``pipeline-1-thread`` the same on one thread, ``one-trial-batches`` the same
     code one trial per batch, and ``loop`` the same maths written plainly with one
-    Python iteration per trial (:meth:`loop`), on one thread.
+    Python iteration per trial (:meth:`loop`), on one thread.  The kernel is
+    compiled (or loaded from numba's cache) when the case is prepared, so no timed
+    run includes that; the ``cold-start`` case measures it.
     """
 
     MEMORY_BUDGET_MB = NoiseSection.memory_budget_mb
@@ -350,6 +353,7 @@ class NoiseStudy:
         self._bank = np.random.default_rng(0).random((n_rows, self.BANK_LINES, n_trials),
                                                      np.float32)
         self._reference: tuple[np.ndarray, ...] | None = None
+        warm_up(len(self.problem.blocks)).join()   # no timed run compiles (cold-start does)
 
     def variants(self) -> dict[str, Callable[[], Any]]:
         """The study on every core and on one, one-trial-batches and the plain loop."""
