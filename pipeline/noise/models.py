@@ -140,7 +140,8 @@ class AdditiveGaussian(NoiseModel):
             return line_normals(trials, lines, values.shape[-2:], n_lines, self.std(values),
                                 values)
         drawn = np.flatnonzero(support)   # each trial's numbers placed while in cache
-        std, clean = (np.broadcast_to(a, values.shape).reshape(values.shape[:-2] + (-1,))[..., drawn]
+        entries = values.shape[:-2] + (-1,)
+        std, clean = (np.broadcast_to(a, values.shape).reshape(entries)[..., drawn]
                       for a in (self.std(values), values))
         noisy = np.zeros((len(trials),) + values.shape[-3:], dtype=np.complex128)
         for t, (trial, out) in enumerate(zip(trials, noisy)):
