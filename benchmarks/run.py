@@ -366,7 +366,8 @@ def readme_text(argv: list[str], info: dict[str, Any], rows: list[dict[str, Any]
                     f"{info.get('memory_gb', '?')} GB; Python {info['python']}, numpy "
                     f"{info['numpy']}, BLAS {blas.get('name', '?')} {blas.get('version', '')}; "
                     f"a {info['cores_available']}-thread memory copy "
-                    f"{info.get('memory_copy_speedup', '?')}x as fast as one; load average {info.get('load_average_1_5_15min', ['?'])[0]} before, "
+                    f"{info.get('memory_copy_speedup', '?')}x as fast as one; "
+                    f"load average {info.get('load_average_1_5_15min', ['?'])[0]} before, "
                     f"{info.get('load_average_after', ['?'])[0]} after")
     measured = [t for t in found if t["value"] is not None]
     return "\n".join([f"`{command}` on {machine_line}:", "", table(rows, quick), "",

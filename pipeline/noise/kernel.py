@@ -193,19 +193,19 @@ def run_program(program, blocks, batch, scratch):  # pragma: no cover (compiled)
                     xr, xi, s = exact[0, q, line0 + r], exact[1, q, line0 + r], inverse[q, line0 + r]
                     for lane in range(r * width, (r + 1) * width):
                         line_values[0, lane], line_values[1, lane], line_values[2, lane] = xr, xi, s
-                h0, p = results[0, q], 1.0 / (peak[q] * peak[q])
+                h0, p = 2 * results[0, q], 1.0 / (peak[q] * peak[q])
                 for m in range(results.shape[0]):
-                    h = results[m, q]
+                    h = 2 * results[m, q]
                     for lane in range(TILE):
-                        hr, hi = regs[2 * h, lane], regs[2 * h + 1, lane]
+                        hr, hi = regs[h, lane], regs[h + 1, lane]
                         er = hr - line_values[0, lane]
                         ei = hi - line_values[1, lane]
                         stored[0, lane] = np.sqrt(er * er + ei * ei) * line_values[2, lane]
                         stored[1, lane] = np.sqrt(hr * hr + hi * hi) * line_values[2, lane]
                     if m:
                         for lane in range(TILE):
-                            dr = regs[2 * h, lane] - regs[2 * h0, lane]
-                            di = regs[2 * h + 1, lane] - regs[2 * h0 + 1, lane]
+                            dr = regs[h, lane] - regs[h0, lane]
+                            di = regs[h + 1, lane] - regs[h0 + 1, lane]
                             largest[m, lane] = max(largest[m, lane], (dr * dr + di * di) * p)
                     # rounding to float32 is exact in any lane: the trip counts may vary
                     for r in range(rows):
