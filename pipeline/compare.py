@@ -13,6 +13,8 @@ def relative_error(frf: FRF, reference: FRF) -> np.ndarray:
 
     Each component is scaled by its own largest reference magnitude, so the
     metric is not inflated at anti-resonances where ``|H_ref|`` nearly vanishes.
+    A component that is zero on every line (e.g. in-plane against out-of-plane
+    DoFs of a plate) is scaled by the largest magnitude of the whole reference.
 
     Returns
     -------
@@ -22,6 +24,7 @@ def relative_error(frf: FRF, reference: FRF) -> np.ndarray:
     frf.require_same_axis(reference)
     aligned = frf.select(reference.outputs, reference.inputs)
     scale = np.abs(reference.values).max(axis=0, keepdims=True)
+    scale = np.where(scale > 0, scale, scale.max(initial=0.0) or 1.0)
     return np.abs(aligned.values - reference.values) / scale
 
 

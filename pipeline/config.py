@@ -9,7 +9,6 @@ path (``coupling.methods[2]``), what was expected and what arrived.
 from __future__ import annotations
 
 import tomllib
-import types
 import typing
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass
@@ -17,6 +16,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pipeline import registry
+from pipeline.config_parse import parse
 from pipeline.errors import ConfigError
 
 CouplingMethod = Literal[registry.coupling_method_names()]
@@ -164,10 +164,28 @@ class Substructure(FileSource):
     matrices: str | dict[str, str] | None = _doc(
         "matrices: an .npz file with arrays M, K (C, dofs optional), or a table "
         "{M = 'M.mtx', K = 'K.mtx', C = 'C.mtx'} of Matrix Market (or .npy) files", None)
+    matrix_names: dict[str, str] = _doc(
+        "matrices (Nastran file): DMIG name of each matrix, e.g. {M = 'MAAX', K = 'KAAX'}", {})
     dofs: tuple[str, ...] = _doc("matrices: DoF label of each matrix row (required for "
                                  ".mtx; an .npz may hold them as 'dofs')", ())
-    modes: int = _doc("matrices: FRF by modal synthesis of the lowest N modes (sparse "
-                      "eigensolver; 0 = dense solve per line)", 0)
+    dofs_file: str | None = _doc(
+        "matrices: DoF table, one row per matrix row: CSV with columns node, direction, or "
+        "one label per line (instead of dofs)", None)
+    evaluation: Literal["auto", "direct", "modal", "craig-bampton"] = _doc(
+        "matrices: how the FRF is evaluated: direct (sparse solve per line), modal (lowest "
+        "modes + static residual), craig-bampton (needed DoFs + fixed-interface modes); "
+        "auto: modal when modes or modes_below_hz is given or above 20,000 DoFs, else direct",
+        "auto")
+    modes: int = _doc("matrices: modes kept by the modal path (craig-bampton: fixed-interface "
+                      "modes); 0 = the exact direct path", 0)
+    modes_below_hz: float | None = _doc(
+        "matrices: keep every mode below this frequency, Hz (modal, craig-bampton)", None)
+    residual: bool = _doc("matrices, modal path: add the static residual flexibility of the "
+                          "truncated modes", True)
+    responses: Literal["auto", "all", "needed"] | tuple[str, ...] = _doc(
+        "matrices: DoFs the FRF is produced on: needed (interfaces, report components, the "
+        "measured reference's DoFs), all, or a list of DoFs (added to the needed ones); auto: "
+        "all up to 100 DoFs, else needed", "auto")
     frequencies_hz: tuple[float, ...] = _doc("modal: undamped natural frequency per mode, Hz", ())
     damping_ratios: tuple[float, ...] = _doc("modal: viscous damping ratio per mode", ())
     shapes: dict[str, tuple[float, ...]] = _doc(
@@ -220,6 +238,11 @@ class ReferenceSection(FileSource):
     methods: tuple[ReferenceMethod, ...] = _doc(
         "reference methods", ("direct", "determinant", "modal-complex", "modal-real"))
     modal_modes: int = _doc("modes kept in modal superposition (0 = all)", 0)
+    evaluation: Literal["auto", "direct", "modal"] = _doc(
+        "assembled, with a matrix model over 200 DoFs (a sparse assembly, solved at the "
+        "study's DoFs only): direct (sparse solve per line, exact) or modal (as many modes "
+        "as the modal substructures keep, plus the static residual); auto: modal when a "
+        "substructure is evaluated modally", "auto")
 
 
 @dataclass(frozen=True)
@@ -448,96 +471,6 @@ class StudyConfig:
         """A path from the config, relative to the config file's folder."""
         candidate = Path(path)
         return candidate if candidate.is_absolute() else self.source.parent / candidate
-
-
-def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
-    """Convert ``data`` to ``cls`` (a dataclass or type hint), appending problems."""
-    if is_dataclass(cls):
-        return _parse_dataclass(cls, data, path, problems)
-    if cls is Any:  # checked by whatever consumes it (e.g. a filter's parameters)
-        return data
-    origin, args = typing.get_origin(cls), typing.get_args(cls)
-    if origin is Literal:
-        if data not in args:
-            problems.append(f"{path}: expected one of {list(args)}, got {data!r}")
-        return data
-    if origin is tuple:
-        if not isinstance(data, list):
-            problems.append(f"{path}: expected an array, got {type(data).__name__} {data!r}")
-            return ()
-        if args[-1] is Ellipsis:
-            return tuple(parse(args[0], item, f"{path}[{i}]", problems)
-                         for i, item in enumerate(data))
-        if len(data) != len(args):
-            problems.append(f"{path}: expected {len(args)} items, got {len(data)}: {data!r}")
-            return ()
-        return tuple(parse(a, item, f"{path}[{i}]", problems)
-                     for i, (a, item) in enumerate(zip(args, data)))
-    if origin is dict:
-        if not isinstance(data, dict):
-            problems.append(f"{path}: expected a table, got {data!r}")
-            return {}
-        return {key: parse(args[1], value, f"{path}.{key}", problems)
-                for key, value in data.items()}
-    if origin in (typing.Union, types.UnionType):
-        if data is None and type(None) in args:
-            return None
-        return _parse_union([a for a in args if a is not type(None)], data, path, problems)
-    return _parse_scalar(cls, data, path, problems)
-
-
-def _parse_union(options: list[Any], data: Any, path: str, problems: list[str]) -> Any:
-    """The first alternative that ``data`` parses as; else the first one's problems."""
-    first: list[str] = []
-    for i, option in enumerate(options):
-        found: list[str] = []
-        value = parse(option, data, path, found)
-        if not found:
-            return value
-        first = first or found
-    problems.extend(first if len(options) == 1 else
-                    [f"{path}: expected one of {[_name(o) for o in options]}, got "
-                     f"{type(data).__name__} {data!r}"])
-    return None
-
-
-def _name(hint: Any) -> str:
-    if typing.get_origin(hint) is Literal:
-        return " | ".join(map(repr, typing.get_args(hint)))
-    if typing.get_origin(hint) is dict:
-        return "table"
-    return getattr(hint, "__name__", str(hint))
-
-
-def _parse_scalar(cls: type, data: Any, path: str, problems: list[str]) -> Any:
-    accepted = {float: (int, float), int: (int,), str: (str,), bool: (bool,)}[cls]
-    if isinstance(data, bool) and cls is not bool or not isinstance(data, accepted):
-        problems.append(f"{path}: expected {cls.__name__}, got {type(data).__name__} {data!r}")
-        return cls()
-    return cls(data)
-
-
-def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> Any:
-    if not isinstance(data, dict):
-        problems.append(f"{path or 'config'}: expected a table, got {data!r}")
-        return None
-    hints = typing.get_type_hints(cls)
-    public = [f for f in fields(cls) if not f.metadata.get("internal")]
-    names = {f.name for f in public}
-    prefix = f"{path}." if path else ""
-    for key in data:
-        if key not in names:
-            problems.append(f"{prefix}{key}: unknown key; allowed keys here: {sorted(names)}")
-    before = len(problems)
-    values = {}
-    for f in public:
-        if f.name in data:
-            values[f.name] = parse(hints[f.name], data[f.name], prefix + f.name, problems)
-        elif f.default is MISSING and f.default_factory is MISSING:
-            problems.append(f"{prefix}{f.name}: missing required key ({f.metadata['doc']})")
-    if len(problems) > before:
-        return None
-    return cls(**values)
 
 
 def _study_name_problems(name: str) -> list[str]:

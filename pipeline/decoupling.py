@@ -106,7 +106,8 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
                             "couple, they do not decouple); remove layout_check")
 
 
-def subtracted(model: Module, where: str, problems: list[str]) -> LumpedModel | None:
+def subtracted(model: Module, where: str, problems: list[str]
+               ) -> LumpedModel | MatrixModel | None:
     """A removed analytic substructure as it enters the assembled truth: -M, -C, -K.
 
     A modal substructure (modal coordinates) is refused, with ``where`` in the message.
@@ -115,7 +116,8 @@ def subtracted(model: Module, where: str, problems: list[str]) -> LumpedModel | 
         problems.append(f"reference.model: 'assembled' cannot subtract the modal "
                         f"{where}; give reference.file (e.g. the remaining part's FRF)")
         return None
-    lumped = model.model if isinstance(model, MatrixModel) else model
-    return LumpedModel(lumped.dofs, -lumped.mass, -lumped.damping, -lumped.stiffness,
-                       name=lumped.name,
-                       structural=None if lumped.structural is None else -lumped.structural)
+    if isinstance(model, MatrixModel):
+        return model.negated()
+    return LumpedModel(model.dofs, -model.mass, -model.damping, -model.stiffness,
+                       name=model.name,
+                       structural=None if model.structural is None else -model.structural)

@@ -43,6 +43,14 @@ class SingularInterfaceError(PipelineError, ValueError):
     """The interface matrix cannot be solved at some frequency lines."""
 
 
+class SingularMatrixError(PipelineError, ValueError):
+    """A model's (dynamic) stiffness matrix cannot be factorised at some line."""
+
+
+class ResourceError(PipelineError, MemoryError):
+    """A computation would need more memory than the machine has; refused before it runs."""
+
+
 class ComputeError(PipelineError, RuntimeError):
     """The compute backend (a Dask scheduler or cluster) cannot run the study's tasks."""
 

@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.config import FileSource, StudyConfig, parse
+from pipeline.config import FileSource, StudyConfig
+from pipeline.config_parse import parse
 from pipeline.errors import PipelineError
 from pipeline.frf import FRF
 from pipeline.io import csv, file_format

@@ -15,23 +15,31 @@ from dataclasses import MISSING, Field, fields
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse
 
 from pipeline.config import HALF_CAR_MODELS, StudyConfig, Substructure
 from pipeline.errors import PipelineError
 from pipeline.models.half_car import MODULES, HalfCarParameters
 from pipeline.models.lumped import GROUND, LumpedBuilder, LumpedModel
-from pipeline.models.matrices import MatrixModel, read_matrices
+from pipeline.models.matrices import Evaluation, MatrixModel
+from pipeline.models.matrix_files import read_dof_table, read_matrices
 from pipeline.resources import data_path
 from pipeline.models.modal import ModalModel, read_modes_csv
 
 Module = LumpedModel | MatrixModel | ModalModel
+#: ``evaluation = "auto"``: the largest matrix model solved by the direct path.
+AUTO_DIRECT_MAX_DOFS = 20_000
+#: ``evaluation = "auto"`` (or "modal" without modes): keep the modes below this
+#: multiple of the axis' last line, so its error bound holds over the band.
+AUTO_CUTOFF_FACTOR = 5.0
 
 #: The keys each kind of source uses, besides name, model, rename, uncertainty and remove.
 SOURCE_KEYS: Mapping[str, tuple[str, ...]] = {
     "half-car": (),
     "lumped": ("masses", "springs", "dampers", "rigid_bars", "torsional_springs", "rayleigh",
                "loss_factor"),
-    "matrices": ("matrices", "dofs", "modes", "rayleigh", "loss_factor"),
+    "matrices": ("matrices", "matrix_names", "dofs", "dofs_file", "evaluation", "modes",
+                 "modes_below_hz", "residual", "responses", "rayleigh", "loss_factor"),
     "modal": ("frequencies_hz", "damping_ratios", "shapes", "modes_file",
               "residual_flexibility", "residual_inertia"),
     "file": ("file", "files", "read", "kind", "units", "resample", "vpt"),
@@ -79,27 +87,31 @@ def _relabelled(model: Module, rename: Mapping[str, str], where: str, problems: 
         problems.append(f"{where}.rename: the module has no DoF {unknown}; its DoFs are "
                         f"{list(model.dofs)}")
         return None
+    if isinstance(model, MatrixModel):
+        return model.relabelled(tuple(rename.get(d, d) for d in model.labels))
     labels = tuple(rename.get(d, d) for d in model.dofs)
     if isinstance(model, ModalModel):
         return ModalModel(model.name, labels, model.frequencies_hz, model.damping_ratios,
                           model.shapes, model.residual_flexibility, model.residual_inertia)
-    lumped = model.model if isinstance(model, MatrixModel) else model
-    relabelled = LumpedModel(labels, lumped.mass, lumped.damping, lumped.stiffness,
-                             name=lumped.name, structural=lumped.structural)
-    return MatrixModel(relabelled, model.modes) if isinstance(model, MatrixModel) else relabelled
+    return LumpedModel(labels, model.mass, model.damping, model.stiffness, name=model.name,
+                       structural=model.structural)
+
+
+def _damping_problems(s: Substructure, where: str, problems: list[str]) -> None:
+    if s.rayleigh is not None and min(s.rayleigh) < 0:
+        problems.append(f"{where}.rayleigh: alpha and beta must be >= 0, got {list(s.rayleigh)}")
+    if s.loss_factor < 0:
+        problems.append(f"{where}.loss_factor: must be >= 0, got {s.loss_factor}")
 
 
 def _damped(model: LumpedModel, s: Substructure, where: str, problems: list[str]
             ) -> LumpedModel:
     """Rayleigh (``C += alpha M + beta K``) and structural (``j eta K``) damping."""
+    _damping_problems(s, where, problems)
     damping = model.damping
     if s.rayleigh is not None:
         alpha, beta = s.rayleigh
-        if alpha < 0 or beta < 0:
-            problems.append(f"{where}.rayleigh: alpha and beta must be >= 0, got {[alpha, beta]}")
         damping = damping + alpha * model.mass + beta * model.stiffness
-    if s.loss_factor < 0:
-        problems.append(f"{where}.loss_factor: must be >= 0, got {s.loss_factor}")
     structural = s.loss_factor * model.stiffness if s.loss_factor else model.structural
     return LumpedModel(model.dofs, model.mass, damping, model.stiffness, name=model.name,
                        structural=structural)
@@ -148,38 +160,110 @@ def build_lumped(s: Substructure, where: str, problems: list[str]) -> LumpedMode
     return _damped(builder.build(), s, where, problems)
 
 
+def _matrix_source(s: Substructure, config: StudyConfig) -> Path | dict[str, Path]:
+    return (config.resolve(s.matrices) if isinstance(s.matrices, str)
+            else {name: config.resolve(path) for name, path in s.matrices.items()})
+
+
+def matrix_files(s: Substructure, config: StudyConfig) -> tuple[Path, ...]:
+    """The files a matrices entry reads (matrices and DoF table), for provenance."""
+    if s.model != "matrices" or s.matrices is None:
+        return ()
+    source = _matrix_source(s, config)
+    found = (source,) if isinstance(source, Path) else tuple(source.values())
+    return found + ((config.resolve(s.dofs_file),) if s.dofs_file else ())
+
+
+def _matrix_labels(s: Substructure, config: StudyConfig, stored: tuple[str, ...], where: str,
+                   problems: list[str]) -> tuple[str, ...]:
+    """The row labels: ``dofs``, else ``dofs_file``, else those the source holds."""
+    if s.dofs and s.dofs_file is not None:
+        problems.append(f"{where}.dofs_file: give the DoF labels either as dofs or in "
+                        "dofs_file, not both")
+        return ()
+    if s.dofs_file is None:
+        return tuple(s.dofs) or stored
+    try:
+        return read_dof_table(config.resolve(s.dofs_file))
+    except PipelineError as err:
+        problems.append(f"{where}.dofs_file: {err}")
+        return ()
+
+
+def _evaluation(s: Substructure, config: StudyConfig, n: int, where: str, problems: list[str]
+                ) -> Evaluation | None:
+    method = s.evaluation
+    if method == "auto":
+        modal = s.modes or s.modes_below_hz is not None or n > AUTO_DIRECT_MAX_DOFS
+        method = "modal" if modal else "direct"
+    below = s.modes_below_hz
+    if method == "modal" and not s.modes and below is None and config.frequency is not None:
+        below = AUTO_CUTOFF_FACTOR * config.frequency.stop_hz
+    if method == "direct" and (s.modes or s.modes_below_hz is not None):
+        problems.append(f"{where}.evaluation: 'direct' keeps every mode; remove modes and "
+                        "modes_below_hz, or use evaluation = 'modal' or 'craig-bampton'")
+        return None
+    if method != "direct" and not 0 <= s.modes < n:
+        problems.append(f"{where}.modes: must be 0 (the exact direct path) or 1..{n - 1} "
+                        f"(modal synthesis needs fewer modes than DoFs), got {s.modes}")
+        return None
+    if method != "direct" and not s.modes and (below is None or below <= 0):
+        problems.append(f"{where}.modes: {method} needs modes (a count) or modes_below_hz > 0")
+        return None
+    return Evaluation(method, s.modes, below, s.residual)
+
+
+def _asymmetric(matrices: Mapping[str, scipy.sparse.csr_array]) -> list[str]:
+    bad = []
+    for name, m in matrices.items():
+        difference = abs(m - m.T).max() if m.nnz else 0.0
+        if difference > 1e-8 * max(abs(m).max() if m.nnz else 0.0, 1e-300):
+            bad.append(name)
+    return bad
+
+
 def build_matrices(s: Substructure, config: StudyConfig, where: str, problems: list[str]
                    ) -> MatrixModel | None:
-    """The matrix module of a ``model = "matrices"`` entry."""
+    """The matrix module of a ``model = "matrices"`` entry (matrices kept sparse)."""
     if s.matrices is None:
         problems.append(f"{where}.matrices: missing; give an .npz file or "
                         "{M = 'M.mtx', K = 'K.mtx'}")
         return None
-    source = (config.resolve(s.matrices) if isinstance(s.matrices, str)
-              else {name: config.resolve(path) for name, path in s.matrices.items()})
     try:
-        matrices, stored = read_matrices(source)
+        matrices, stored, responses = read_matrices(_matrix_source(s, config), s.matrix_names)
     except PipelineError as err:
         problems.append(f"{where}.matrices: {err}")
         return None
-    dofs = tuple(s.dofs) or stored
+    before = len(problems)
+    dofs = _matrix_labels(s, config, stored, where, problems)
+    if len(problems) > before:
+        return None
     shapes = {name: m.shape for name, m in matrices.items()}
     n = len(dofs)
     if not dofs or any(shape != (n, n) for shape in shapes.values()):
         problems.append(f"{where}.dofs: need one label per matrix row ({n} given, matrices "
-                        f"{shapes}); give dofs = [...] (or store 'dofs' in the .npz)")
+                        f"{shapes}); give dofs = [...] or dofs_file (or store 'dofs' in the "
+                        ".npz)")
         return None
-    asymmetric = [name for name, m in matrices.items() if not np.allclose(m, m.T)]
+    if len(set(dofs)) != n:
+        twice = sorted({d for d in dofs if dofs.count(d) > 1})[:5] if n < 5000 else "some"
+        problems.append(f"{where}.dofs: labels must be unique, {twice} repeat")
+        return None
+    asymmetric = _asymmetric(matrices)
     if asymmetric:
         problems.append(f"{where}.matrices: {asymmetric} are not symmetric")
         return None
-    if s.modes < 0 or s.modes >= n:
-        problems.append(f"{where}.modes: must be 0 (dense solve) or 1..{n - 1} (modal "
-                        f"synthesis needs fewer modes than DoFs), got {s.modes}")
+    evaluation = _evaluation(s, config, n, where, problems)
+    _damping_problems(s, where, problems)
+    if evaluation is None or len(problems) > before:
         return None
-    model = LumpedModel(dofs, matrices["M"], matrices.get("C", np.zeros((n, n))), matrices["K"],
-                        name=s.name)
-    return MatrixModel(_damped(model, s, where, problems), s.modes)
+    mass, stiffness = matrices["M"], matrices["K"]
+    damping = matrices.get("C", scipy.sparse.csr_array((n, n)))
+    if s.rayleigh is not None:
+        damping = damping + s.rayleigh[0] * mass + s.rayleigh[1] * stiffness
+    structural = s.loss_factor * stiffness if s.loss_factor else matrices.get("D")
+    return MatrixModel(s.name, dofs, mass, scipy.sparse.csr_array(damping), stiffness,
+                       structural, evaluation, responses or None)
 
 
 def _square(rows: tuple[tuple[float, ...], ...], n: int, key: str, problems: list[str]

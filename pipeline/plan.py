@@ -24,14 +24,17 @@ from pipeline.config import (HALF_CAR_MODELS, FileSource, FrequencySection, Refe
 from pipeline.coupling import Bushing
 from pipeline.coupling.regularise import solve_interface
 from pipeline.decoupling import check_removal, removed_names, subtracted
-from pipeline.errors import ConfigError, DimensionError
+from pipeline.errors import ConfigError, DimensionError, SingularMatrixError
 from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure, measured, read_source
 from pipeline.models.assembled import AssembledModel, assemble, retained_labels
 from pipeline.models.half_car import MODULES, HalfCarParameters
-from pipeline.models.matrices import MatrixModel
+from pipeline.models.matrices import DENSE_MAX_DOFS, MatrixModel
+from pipeline.models.memory import memory_problem
+from pipeline.models.sparse_solve import Factor
 from pipeline.models.modal import ModalModel
-from pipeline.modules import Module, build_module, check_keys, parameter_file, source_kind
+from pipeline.modules import (Module, build_module, check_keys, given_keys, matrix_files,
+                              parameter_file, source_kind)
 from pipeline.noise.checks import check_noise
 from pipeline.uncertainty.setup import UncertaintyPlan, plan_uncertainty
 from pipeline.vpt import PointConsistency
@@ -43,6 +46,8 @@ DUMMY_MASS_DOFS = {
     "half-car-front-suspension": ("u1b",),
     "half-car-rear-suspension": ("u2b",),
 }
+#: ``responses = "auto"``: the largest matrix model whose FRF is on every DoF.
+AUTO_ALL_MAX_DOFS = 100
 #: Largest assembly (coordinates) the determinant reference is computed for (n^5 per line).
 DETERMINANT_MAX_DOFS = 12
 #: Key of a measured reference's virtual points in :attr:`Plan.virtual_points`.
@@ -132,6 +137,19 @@ def _parameters(config: StudyConfig, problems: list[str]
         return None, None
 
 
+def _singular_stiffness(model: Module) -> bool:
+    """Whether a module's stiffness matrix is singular (free-free: rigid-body modes)."""
+    if isinstance(model, MatrixModel) and model.n_dof > DENSE_MAX_DOFS:
+        try:
+            Factor(model.stiffness, f"{model.name}: K").solve(np.ones((model.n_dof, 1)))
+        except SingularMatrixError:
+            return True
+        return False
+    lumped = model.generalised() if isinstance(model, ModalModel) else (
+        model.dense() if isinstance(model, MatrixModel) else model)
+    return bool(np.linalg.matrix_rank(lumped.stiffness) < len(lumped.dofs))
+
+
 def _axis(config: StudyConfig, models: list[Module], problems: list[str]) -> np.ndarray:
     axis = config.frequency
     if axis.lines < 2 or not 0 <= axis.start_hz < axis.stop_hz:
@@ -140,9 +158,7 @@ def _axis(config: StudyConfig, models: list[Module], problems: list[str]) -> np.
         return np.empty(0)
     if axis.start_hz == 0:
         for model in models:
-            lumped = model.generalised() if isinstance(model, ModalModel) else (
-                model.model if isinstance(model, MatrixModel) else model)
-            if np.linalg.matrix_rank(lumped.stiffness) < len(lumped.dofs):
+            if _singular_stiffness(model):
                 problems.append(
                     f"frequency.start_hz: 0 Hz is not allowed because substructure "
                     f"{model.name!r} is free-free (its stiffness matrix is singular: rigid-body "
@@ -301,6 +317,13 @@ def default_components(config: StudyConfig, built: list[Source], dofs: tuple[str
     return tuple(c for c in dict.fromkeys(driving + transfer) if set(c) <= set(dofs))
 
 
+def _reference_problems(section: ReferenceSection) -> list[str]:
+    """The problems of ``[reference]``'s keys."""
+    problems: list[str] = []
+    _reference_keys(section, problems)
+    return problems
+
+
 def _reference_keys(section: ReferenceSection, problems: list[str]) -> None:
     sources = [key for key in ("model", "file", "files") if getattr(section, key)]
     if len(sources) != 1:
@@ -315,7 +338,7 @@ def _reference_keys(section: ReferenceSection, problems: list[str]) -> None:
                 problems.append(f"reference.{key}: applies to a measured reference "
                                 "(reference.file), not to reference.model; remove it")
     else:
-        for key in ("methods", "modal_modes"):
+        for key in ("methods", "modal_modes", "evaluation"):
             if getattr(section, key) != getattr(ReferenceSection(), key):
                 problems.append(f"reference.{key}: applies to reference.model (an analytic "
                                 "reference), not to a measured file; remove it")
@@ -340,20 +363,37 @@ def _assembled(config: StudyConfig, built: list[Source], dofs: tuple[str, ...],
         return None
     flexible = {b.pair: Bushing(b.stiffness, b.damping, b.mass)
                 for b in config.coupling.compliance}
-    if not removed_names(config):
-        return assemble(built, config.coupling.interfaces, flexible)
     signed = [subtracted(m, f"substructures[{i}]", problems) if s.remove else m
               for i, (s, m) in enumerate(zip(config.substructures, built))]
     if None in signed:
         return None
-    whole = assemble(signed, config.coupling.interfaces, flexible)
+    whole = assemble(signed, config.coupling.interfaces, flexible, dofs=dofs,
+                     evaluation=config.reference.evaluation)
+    if whole.sparse or whole.dofs == dofs:
+        return whole
     rows = [whole.dofs.index(d) for d in dofs]
     output = np.eye(len(whole.dofs))[rows] if whole.output is None else whole.output[rows]
     return AssembledModel(whole.model, dofs, output)
 
 
+def reference_methods(plan: Plan) -> tuple[str, ...]:
+    """The reference methods a study runs: ``[reference] methods``, or only ``direct`` for
+    a sparse assembly when methods were not given (the others need dense matrices)."""
+    section = plan.config.reference
+    if plan.truth is not None and plan.truth.sparse and "methods" not in given_keys(section):
+        return ("direct",)
+    return section.methods
+
+
 def _check_methods(section: ReferenceSection, truth: AssembledModel, removes: bool,
                    problems: list[str]) -> None:
+    if truth.sparse:
+        dense = [m for m in section.methods if m != "direct"]
+        if dense and "methods" in given_keys(section):
+            problems.append(f"reference.methods: {dense} need dense matrices, and the assembly "
+                            f"is sparse ({truth.model.n_dof} DoFs, a matrix model over "
+                            f"{DENSE_MAX_DOFS}); keep methods = [\"direct\"]")
+        return
     n = len(truth.model.dofs)
     if "determinant" in section.methods and n > DETERMINANT_MAX_DOFS:
         problems.append(f"reference.methods: determinant costs n^5 per line; the assembly has "
@@ -371,45 +411,66 @@ def _check_methods(section: ReferenceSection, truth: AssembledModel, removes: bo
                         f"got {section.modal_modes}")
 
 
-def _reference(config: StudyConfig, built: list[Source], parameters: HalfCarParameters | None,
-               frequency: np.ndarray, dofs: tuple[str, ...], problems: list[str],
-               virtual_points: dict[str, tuple[PointConsistency, ...]]
-               ) -> tuple[AssembledModel | None, MeasuredSubstructure | None]:
-    """The analytic or the measured reference (the latter's VP consistency, if it is
-    measured through virtual points, into ``virtual_points[REFERENCE_VPS]``)."""
+def _measured_reference(config: StudyConfig, frequency: np.ndarray, problems: list[str],
+                        virtual_points: dict[str, tuple[PointConsistency, ...]]
+                        ) -> MeasuredSubstructure | None:
+    """The measured reference (its VP consistency, if it is measured through virtual
+    points, into ``virtual_points[REFERENCE_VPS]``)."""
     section = config.reference
-    if section is None:
-        return None, None
-    before = len(problems)
-    _reference_keys(section, problems)
-    if len(problems) > before:
-        return None, None
+    found = read_source(section, config, "reference", problems)
+    if found is None or not frequency.size:
+        return None
+    reference = measured("measured", *found, frequency, section.resample,
+                         f"reference.{'files' if section.files else 'file'}", problems)
+    if reference is not None and section.vpt is not None:
+        reference, virtual_points[REFERENCE_VPS] = to_virtual_points(
+            reference, section.vpt, config, "reference.vpt", problems) or (None, ())
+    return reference
+
+
+def _analytic_reference(config: StudyConfig, built: list[Source],
+                        parameters: HalfCarParameters | None, dofs: tuple[str, ...],
+                        problems: list[str]) -> AssembledModel | None:
+    """The half-car or the assembled reference, its methods checked."""
+    section = config.reference
     if section.model == "half-car":
         if parameters is None:
-            return None, None
+            return None
         car = MODULES["half-car"](parameters.with_dummy_mass(0.0))
         truth = AssembledModel(car, car.dofs)
-    elif section.model == "assembled":
-        truth = _assembled(config, built, dofs, problems)
     else:
-        found = read_source(section, config, "reference", problems)
-        if found is None or not frequency.size:
-            return None, None
-        reference = measured("measured", *found, frequency, section.resample,
-                             f"reference.{'files' if section.files else 'file'}", problems)
-        if reference is not None and section.vpt is not None:
-            reference, virtual_points[REFERENCE_VPS] = to_virtual_points(
-                reference, section.vpt, config, "reference.vpt", problems) or (None, ())
-        if reference is not None:
-            unknown = sorted(set(reference.dofs) - set(dofs))
-            if unknown:
-                problems.append(f"reference.rename: the measured assembly's DoFs {unknown} "
-                                f"are not DoFs of the coupled result {list(dofs)}; map them "
-                                "with reference.rename")
-        return None, reference
+        truth = _assembled(config, built, dofs, problems)
     if truth is not None:
         _check_methods(section, truth, bool(removed_names(config)), problems)
-    return truth, None
+    return truth
+
+
+def _responses(config: StudyConfig, built: list[Source],
+               components: tuple[tuple[str, str], ...], reference: Sequence[str],
+               problems: list[str]) -> list[Source]:
+    """Each matrix model on the DoFs the study needs: its interface DoFs, the report
+    components, the measured reference's DoFs and its ``responses`` list."""
+    kept = _kept(config)
+    needed = {d for pair in config.coupling.interfaces for d in pair} | set(reference)
+    reported = {d for pair in components for d in pair}
+    restricted = []
+    for i, (s, model) in enumerate(zip(config.substructures, built)):
+        listed = s.responses if isinstance(s.responses, tuple) else ()
+        unknown = sorted(set(listed) - set(getattr(model, "labels", ())))
+        if unknown:
+            problems.append(f"substructures[{i}].responses: unknown DoF {unknown[:10]}; give "
+                            "DoFs of the matrix model (after its rename)")
+        if not isinstance(model, MatrixModel) or unknown or s.responses == "all" or (
+                s.responses == "auto" and model.n_dof <= AUTO_ALL_MAX_DOFS):
+            restricted.append(model)
+            continue
+        wanted = tuple(d for d in model.labels if d in needed or d in listed
+                       or kept.get(d, d) in reported)
+        if not wanted:
+            problems.append(f"substructures[{i}].responses: the study needs none of "
+                            f"{model.name!r}'s DoFs (no interface or component); list some")
+        restricted.append(model.restricted(wanted))
+    return restricted
 
 
 def _check_components(components: tuple[tuple[str, str], ...],
@@ -446,10 +507,30 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
     _check_regularisation(config, problems)
     check_removal(config, built, problems)
     dofs = coupled_dofs(config, built)
-    truth, reference = _reference(config, built, parameters, frequency, dofs, problems,
-                                  virtual_points)
-    if truth is not None and config.reference.model == "half-car":
+    section, truth, reference = config.reference, None, None
+    key_problems = _reference_problems(section) if section is not None else []
+    problems += key_problems
+    keys_ok = section is not None and not key_problems
+    if keys_ok and section.model is None:
+        reference = _measured_reference(config, frequency, problems, virtual_points)
+    built = _responses(config, built, config.report.components or default_components(
+        config, built, dofs), reference.dofs if reference is not None else (), problems)
+    dofs = coupled_dofs(config, built)
+    if keys_ok and section.model is not None:
+        truth = _analytic_reference(config, built, parameters, dofs, problems)
+    if truth is not None and section.model == "half-car":
         dofs = truth.dofs
+    if reference is not None:
+        unknown = sorted(set(reference.dofs) - set(dofs))
+        if unknown:
+            problems.append(f"reference.rename: the measured assembly's DoFs {unknown} are "
+                            f"not DoFs of the coupled result {list(dofs)}; map them with "
+                            "reference.rename")
+    problems += [memory for i, m in enumerate(built) if isinstance(m, MatrixModel)
+                 and (memory := memory_problem(m, frequency.size, f"substructures[{i}]"))]
+    if truth is not None and truth.sparse:
+        problems += [memory for memory in [memory_problem(truth.model, frequency.size,
+                                                          "reference")] if memory]
     components = config.report.components or default_components(config, built, dofs)
     _check_components(components, coupled_sides(dofs, built), bool(config.report.components),
                       problems)
@@ -471,6 +552,7 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
                   for path in m.sources)
     files += tuple(config.resolve(name) for s in config.substructures
                    if s.uncertainty is not None for name in s.uncertainty.files)
+    files += tuple(path for s in config.substructures for path in matrix_files(s, config))
     return Plan(config, frequency, tuple(built), dofs, tuple(components), truth, reference,
                 parameters, parameters_path, dummy, files, uncertainty, virtual_points)
 

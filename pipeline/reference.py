@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
@@ -18,6 +19,9 @@ from pipeline.errors import DimensionError
 from pipeline.frf import FRF, frozen
 from pipeline.models.assembled import AssembledModel
 from pipeline.models.lumped import LumpedModel
+
+if TYPE_CHECKING:
+    from pipeline.compute import Backend
 
 REFERENCES = ("direct", "determinant", "modal-complex", "modal-real")
 
@@ -189,8 +193,19 @@ SOLVERS: dict[str, Callable[..., FRF]] = {
 }
 
 
+def _sparse_direct(assembled: AssembledModel, method: str, frequency: np.ndarray,
+                   backend: Backend | None) -> FRF:
+    """A sparse assembly's receptance at its ``dofs`` by its own evaluation path."""
+    if method != "direct":
+        raise DimensionError(f"reference method {method!r} needs a dense assembly; a sparse "
+                             "one (a large matrix model) is solved by 'direct' only")
+    frf = assembled.model.frf(frequency, backend=backend)
+    return FRF(frequency, frf.values, frf.outputs, frf.inputs, name=method,
+               metadata=frf.metadata)
+
+
 def solve(assembled: AssembledModel, method: str, frequency: np.ndarray, *,
-          n_modes: int | None = None) -> FRF:
+          n_modes: int | None = None, backend: Backend | None = None) -> FRF:
     """A reference method on an assembly, on the assembly's physical DoFs.
 
     The method solves the assembly in its coordinates; with an output map
@@ -202,12 +217,16 @@ def solve(assembled: AssembledModel, method: str, frequency: np.ndarray, *,
         A name of :data:`SOLVERS`.
     n_modes : int, optional
         Modes kept by the modal methods (default: all).
+    backend : Backend, optional
+        Where a sparse assembly's lines run (default: here).
 
     Returns
     -------
     FRF
         Receptance, shape (n_freq, n_dof, n_dof), labels ``assembled.dofs``.
     """
+    if assembled.sparse:
+        return _sparse_direct(assembled, method, frequency, backend)
     options = {"n_modes": n_modes} if method.startswith("modal") else {}
     frf = SOLVERS[method](assembled.model, frequency, **options)
     if assembled.output is None:

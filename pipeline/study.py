@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from pipeline import registry
 from pipeline.compare import peaks, relative_error
 from pipeline.compute import Backend, open_backend
@@ -23,7 +25,8 @@ from pipeline.frf import FRF
 from pipeline.noise.problem import noise_problem
 from pipeline.noise.study import noise_table, run_noise_study
 from pipeline.outputs import NOISE_FILE, refuse_existing, timed, write_run
-from pipeline.plan import Plan, prepare
+from pipeline.models.matrices import MatrixModel
+from pipeline.plan import Plan, Source, prepare, reference_methods
 from pipeline.reference import Modes, solve
 from pipeline.reference import modes as assembly_modes
 from pipeline.report.validation import build_report
@@ -42,9 +45,10 @@ def _remove_dummy_mass(frf: FRF, plan: Plan) -> FRF:
     return decouple(frf, masses, [(s, f"dummy@{s}") for s in sites])
 
 
-def _references(plan: Plan, timings: dict[str, float]
+def _references(plan: Plan, timings: dict[str, float], backend: Backend | None
                 ) -> tuple[dict[str, FRF], Modes | None]:
-    """The analytic reference methods (or the measured assembly) and the assembly's modes."""
+    """The analytic reference methods (or the measured assembly) and the assembly's modes
+    (none for a sparse assembly, whose modes would need an eigen-solve of their own)."""
     section = plan.config.reference
     with timed(timings, "reference"):
         if plan.measured is not None:
@@ -52,13 +56,23 @@ def _references(plan: Plan, timings: dict[str, float]
         if plan.truth is None:
             return {}, None
         n_modes = section.modal_modes or None
-        references = {"direct": solve(plan.truth, "direct", plan.frequency)}
-        for method in section.methods:
+        references = {"direct": solve(plan.truth, "direct", plan.frequency, backend=backend)}
+        for method in reference_methods(plan):
             if method != "direct":
                 references[method] = solve(plan.truth, method, plan.frequency,
-                                                      n_modes=n_modes)
+                                           n_modes=n_modes)
         # a subtracted part's coordinates add its fixed-interface modes: no modes then
-        return references, None if plan.removed else assembly_modes(plan.truth.model)
+        dense = not (plan.removed or plan.truth.sparse)
+        return references, assembly_modes(plan.truth.model) if dense else None
+
+
+def _receptance(source: Source, frequency: np.ndarray, backend: Backend | None) -> FRF:
+    """A substructure's receptance on the study's axis (a matrix model's lines on
+    ``backend``)."""
+    if isinstance(source, MatrixModel):
+        return source.frf(frequency, backend=backend,
+                          progress=getattr(backend, "progress", False))
+    return source.frf(frequency)
 
 
 def _couple(plan: Plan, frfs: list[FRF], exact: FRF | None, timings: dict[str, float]
@@ -100,13 +114,13 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
     """
     config, timings = plan.config, {}
     with timed(timings, "build"):
-        frfs = [model.frf(plan.frequency) for model in plan.substructures]
+        frfs = [_receptance(model, plan.frequency, backend) for model in plan.substructures]
     clean, measured = frfs, ()
     if plan.uncertainty is not None:
         with timed(timings, "measure"):
             measured = measure_substructures(plan.uncertainty, frfs)
             frfs = [m.frf for m in measured]
-    references, modes = _references(plan, timings)
+    references, modes = _references(plan, timings, backend)
     exact = references.get(plan.reference) if plan.reference else None
     coupled, dummy_error = _couple(plan, frfs, exact, timings)
     layouts = {}

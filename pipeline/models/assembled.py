@@ -21,9 +21,10 @@ from typing import Protocol
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 
 from pipeline.models.lumped import LumpedBuilder, LumpedModel, project
-from pipeline.models.matrices import MatrixModel
+from pipeline.models.matrices import DENSE_MAX_DOFS, Evaluation, MatrixModel
 from pipeline.models.modal import ModalModel
 
 Analytic = LumpedModel | MatrixModel | ModalModel
@@ -44,18 +45,24 @@ class AssembledModel:
 
     Parameters
     ----------
-    model : LumpedModel
+    model : LumpedModel or MatrixModel
         Second-order model in its coordinates (the physical DoFs when
-        ``output`` is None).
+        ``output`` is None); sparse (a :class:`MatrixModel` on the study's DoFs)
+        when a substructure is a large matrix model.
     dofs : tuple of str
         The assembly's physical DoF labels.
     output : ndarray, shape (n_dof, n_coordinates), optional
         ``u = output @ coordinates``; None when ``model.dofs == dofs``.
     """
 
-    model: LumpedModel
+    model: LumpedModel | MatrixModel
     dofs: tuple[str, ...]
     output: np.ndarray | None = None
+
+    @property
+    def sparse(self) -> bool:
+        """Whether the assembly is a sparse :class:`MatrixModel` (solved per line)."""
+        return isinstance(self.model, MatrixModel)
 
 
 def retained_labels(rigid: Sequence[Pair]) -> dict[str, str]:
@@ -78,7 +85,7 @@ def _physical(substructures: Sequence[Analytic], kept: Mapping[str, str],
     builder = LumpedBuilder(dofs, name="assembled")
     two_node = np.array([[1.0, -1.0], [-1.0, 1.0]])
     for sub in substructures:
-        model = sub.model if isinstance(sub, MatrixModel) else sub
+        model = sub.dense() if isinstance(sub, MatrixModel) else sub
         builder.element([kept.get(d, d) for d in model.dofs], mass=model.mass,
                         damping=model.damping, stiffness=model.stiffness,
                         structural=model.structural)
@@ -94,7 +101,7 @@ def _generalised(substructures: Sequence[Analytic], rigid: Sequence[Pair],
         if isinstance(sub, ModalModel):
             forms.append((sub.generalised(), sub.dofs, sub.shapes))
         else:
-            model = sub.model if isinstance(sub, MatrixModel) else sub
+            model = sub.dense() if isinstance(sub, MatrixModel) else sub
             forms.append((model, model.dofs, np.eye(len(model.dofs))))
     coordinates = LumpedModel.union([form[0] for form in forms], name="assembled")
     physical = [label for _, labels, _ in forms for label in labels]
@@ -117,8 +124,58 @@ def _generalised(substructures: Sequence[Analytic], rigid: Sequence[Pair],
     return AssembledModel(project(with_bushings, basis, labels), dofs, output)
 
 
+def _assembly_evaluation(substructures: Sequence[Analytic], evaluation: str) -> Evaluation:
+    """``direct``, or the modal path keeping as many modes as the modal substructures."""
+    modal = [s.evaluation for s in substructures
+             if isinstance(s, MatrixModel) and s.evaluation.method != "direct"]
+    if evaluation == "direct" or (evaluation == "auto" and not modal):
+        return Evaluation("direct")
+    cutoffs = [e.below_hz for e in modal if e.below_hz is not None]
+    return Evaluation("modal", sum(e.modes for e in modal), max(cutoffs, default=None))
+
+
+def _sparse_physical(substructures: Sequence[Analytic], kept: Mapping[str, str],
+                     bushings: Mapping[Pair, Bushing], dofs: tuple[str, ...],
+                     evaluation: str) -> AssembledModel:
+    """The assembly as sparse matrices, its receptance on ``dofs`` only."""
+    labels = tuple(dict.fromkeys(kept.get(d, d) for sub in substructures
+                                 for d in getattr(sub, "labels", sub.dofs)))
+    index = {label: i for i, label in enumerate(labels)}
+    parts: dict[str, list[scipy.sparse.coo_array]] = {"M": [], "C": [], "K": [], "D": []}
+    size = (len(labels),) * 2
+
+    def add(rows: list[int], matrices: Mapping[str, object]) -> None:
+        for key, matrix in matrices.items():
+            if matrix is None:
+                continue
+            coo = scipy.sparse.coo_array(matrix)
+            where = np.asarray(rows)
+            parts[key].append(scipy.sparse.coo_array((coo.data, (where[coo.row],
+                                                                 where[coo.col])), shape=size))
+
+    for sub in substructures:
+        rows = [index[kept.get(d, d)] for d in getattr(sub, "labels", sub.dofs)]
+        if isinstance(sub, MatrixModel):
+            add(rows, sub.matrices())
+        else:
+            add(rows, {"M": sub.mass, "C": sub.damping, "K": sub.stiffness, "D": sub.structural})
+    two_node = np.array([[1.0, -1.0], [-1.0, 1.0]])
+    for (a, b), values in _bushing_elements(bushings):
+        add([index[kept.get(a, a)], index[kept.get(b, b)]],
+            {"M": values["mass"] * two_node, "C": values["damping"] * two_node,
+             "K": values["stiffness"] * two_node})
+    summed = {key: scipy.sparse.csr_array(sum(found[1:], found[0]) if found else
+                                          scipy.sparse.csr_array(size))
+              for key, found in parts.items()}
+    model = MatrixModel("assembled", labels, summed["M"], summed["C"], summed["K"],
+                        summed["D"] if parts["D"] else None,
+                        _assembly_evaluation(substructures, evaluation), kept=dofs)
+    return AssembledModel(model, dofs)
+
+
 def assemble(substructures: Sequence[Analytic], interfaces: Sequence[Pair],
-             bushings: Mapping[Pair, Bushing] | None = None) -> AssembledModel:
+             bushings: Mapping[Pair, Bushing] | None = None, *,
+             dofs: Sequence[str] | None = None, evaluation: str = "auto") -> AssembledModel:
     """The primal assembly of analytic substructures.
 
     Parameters
@@ -129,17 +186,26 @@ def assemble(substructures: Sequence[Analytic], interfaces: Sequence[Pair],
         Interface pairs; rigid unless ``bushings`` has an entry for the pair.
     bushings : mapping of (str, str) to Bushing, optional
         Flexible interface pairs.
+    dofs : sequence of str, optional
+        The DoFs a sparse assembly (a matrix model over :data:`DENSE_MAX_DOFS` DoFs)
+        is solved at (default: every DoF).
+    evaluation : {"auto", "direct", "modal"}
+        How a sparse assembly is solved: auto is modal when a substructure is.
 
     Returns
     -------
     AssembledModel
         Its ``dofs`` are every substructure DoF except the second of each rigid
-        pair, in substructure order.
+        pair, in substructure order (or ``dofs`` for a sparse assembly).
     """
     bushings = dict(bushings or {})
     rigid = [tuple(pair) for pair in interfaces if tuple(pair) not in bushings]
     kept = retained_labels(rigid)
-    dofs = tuple(dict.fromkeys(kept.get(d, d) for sub in substructures for d in sub.dofs))
+    every = tuple(dict.fromkeys(kept.get(d, d) for sub in substructures
+                                for d in getattr(sub, "labels", sub.dofs)))
+    if any(isinstance(sub, MatrixModel) and sub.n_dof > DENSE_MAX_DOFS for sub in substructures):
+        return _sparse_physical(substructures, kept, bushings,
+                                tuple(every if dofs is None else dofs), evaluation)
     if any(isinstance(sub, ModalModel) for sub in substructures):
-        return _generalised(substructures, rigid, bushings, dofs)
-    return _physical(substructures, kept, bushings, dofs)
+        return _generalised(substructures, rigid, bushings, every)
+    return _physical(substructures, kept, bushings, every)

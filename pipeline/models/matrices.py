@@ -1,128 +1,246 @@
-"""Models from mass, damping and stiffness matrices in files (FE exports).
+"""Models from mass, damping and stiffness matrices (FE exports), sparse at any size.
 
-``.npz`` archives hold arrays ``M``, ``K`` (optionally ``C`` and ``dofs``); Matrix
-Market files (``.mtx``, sparse, as FE codes export them) are read with
-:func:`scipy.io.mmread`, ``.npy`` files with :func:`numpy.load`.  The FRF is a
-dense solve per line, or for large models a modal synthesis of the lowest
-``modes`` modes (:func:`scipy.sparse.linalg.eigsh`, shift-invert) with the damping
-projected onto them (``Phi^T C Phi``, full: exact when every mode is kept).
+A :class:`MatrixModel` keeps its matrices sparse and produces its receptance only on
+the DoFs a study needs (:meth:`MatrixModel.restricted`): memory is O(nnz + n_dof x
+modes + lines x needed^2), never O(n_dof^2).  Three evaluation paths:
+
+``direct``
+    The dynamic stiffness solved at every line: a batched dense solve up to
+    :data:`DENSE_MAX_DOFS` DoFs, above it a sparse LU per line
+    (:mod:`pipeline.models.sparse_solve`) for the needed columns.  Exact.
+``modal``
+    The lowest ``modes`` modes (or all below ``modes_below_hz``) by sparse
+    shift-invert, damping projected onto them, plus the static residual of the
+    truncated modes (:mod:`pipeline.models.modal_synthesis`).  Its error below the
+    first truncated mode ``f_c`` is bounded by ``(f / f_c)^2 / (1 - (f / f_c)^2)``
+    times the residual; without the residual it is the residual itself.
+``craig-bampton``
+    Reduction to the needed DoFs plus fixed-interface modes
+    (:mod:`pipeline.models.craig_bampton`), solved densely; exact statically,
+    converged below the first neglected fixed-interface mode.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import scipy.io
 import scipy.sparse
-import scipy.sparse.linalg
 
-from pipeline.errors import IngestError
-from pipeline.frf import FRF
-from pipeline.models.lumped import LumpedModel, project
+from pipeline.errors import UnknownDofError
+from pipeline.frf import FRF, frozen
+from pipeline.models.craig_bampton import Reduced, reduce
+from pipeline.models.lumped import LumpedModel
+from pipeline.models.modal_synthesis import (ModalSum, lowest_modes, residual_flexibility,
+                                             truncation_bound)
+from pipeline.models.sparse_solve import LineProblem, positions, receptance_lines
 
-#: Matrix names in an .npz archive or a table of files.
-MATRIX_NAMES = ("M", "K", "C")
+if TYPE_CHECKING:
+    from pipeline.compute import Backend
+
+Sparse = scipy.sparse.csr_array
+EvaluationName = Literal["direct", "modal", "craig-bampton"]
+#: The evaluation paths of a matrix model.
+EVALUATIONS: tuple[str, ...] = ("direct", "modal", "craig-bampton")
+#: Largest model the direct path solves densely (all lines batched, LAPACK).
+DENSE_MAX_DOFS = 200
+#: Bytes of one batch of dense dynamic stiffness matrices on the dense direct path.
+DENSE_BATCH_BYTES = 1 << 27
 
 
-def _array(path: Path) -> np.ndarray:
-    try:
-        if path.suffix.lower() == ".mtx":
-            loaded = scipy.io.mmread(path)
-            return loaded.toarray() if scipy.sparse.issparse(loaded) else np.asarray(loaded)
-        if path.suffix.lower() == ".npy":
-            return np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
-        raise IngestError(f"{path}: cannot read the matrix: {err}") from err
-    raise IngestError(f"{path}: a matrix file is .mtx (Matrix Market) or .npy, got "
-                      f"{path.suffix!r}")
-
-
-def read_matrices(source: Path | Mapping[str, Path]) -> tuple[dict[str, np.ndarray],
-                                                              tuple[str, ...]]:
-    """Matrices ``M``, ``K`` (and ``C``) and the DoF labels an .npz holds.
+@dataclass(frozen=True)
+class Evaluation:
+    """How a matrix model's receptance is evaluated.
 
     Parameters
     ----------
-    source : Path or mapping of name to Path
-        An ``.npz`` archive, or ``{"M": path, "K": path, "C": path}`` of ``.mtx``
-        or ``.npy`` files.
-
-    Returns
-    -------
-    matrices : dict of str to ndarray, shape (n_dof, n_dof)
-    dofs : tuple of str
-        From the archive's ``dofs`` array; empty for files.
-
-    Raises
-    ------
-    IngestError
-        Unreadable file, missing or unknown matrix, naming the file.
+    method : {"direct", "modal", "craig-bampton"}
+    modes : int
+        modal: modes kept; craig-bampton: fixed-interface modes (with
+        ``below_hz``: the least number).
+    below_hz : float, optional
+        Keep every mode below this frequency, Hz.
+    residual : bool
+        modal: add the static residual flexibility of the truncated modes.
     """
-    if isinstance(source, Path):
-        try:
-            with np.load(source, allow_pickle=False) as archive:
-                found = {name: archive[name] for name in archive.files}
-        except (OSError, ValueError) as err:
-            raise IngestError(f"{source}: cannot read the .npz archive: {err}") from err
-        dofs = tuple(str(d) for d in found.pop("dofs", ()))
-        where = str(source)
-    else:
-        found, dofs, where = {name: _array(path) for name, path in source.items()}, (), "matrices"
-    unknown = sorted(set(found) - set(MATRIX_NAMES))
-    missing = [name for name in ("M", "K") if name not in found]
-    if unknown or missing:
-        raise IngestError(f"{where}: expected the matrices M, K (and optionally C, dofs); "
-                          f"missing {missing}, unknown {unknown}")
-    return {name: np.asarray(matrix, dtype=np.float64) for name, matrix in found.items()}, dofs
+
+    method: EvaluationName = "direct"
+    modes: int = 0
+    below_hz: float | None = None
+    residual: bool = True
 
 
 @dataclass(frozen=True, eq=False)
 class MatrixModel:
-    """A substructure given by its matrices; FRF by dense solve or modal synthesis.
+    """A substructure given by sparse matrices on labelled DoFs.
 
     Parameters
     ----------
-    model : LumpedModel
-        The full matrices on labelled DoFs.
-    modes : int
-        0: dense solve per line; else the number of lowest modes synthesised.
+    name : str
+        The substructure's name.
+    labels : tuple of str
+        One label per matrix row.
+    mass, damping, stiffness : scipy.sparse.csr_array, shape (n_dof, n_dof)
+        kg, N s/m, N/m (or the rotational equivalents), symmetric.
+    structural : scipy.sparse.csr_array, shape (n_dof, n_dof), optional
+        Structural damping ``D``, N/m (stiffness ``K + j D``).
+    evaluation : Evaluation
+        The evaluation path.
+    kept : tuple of str, optional
+        The DoFs the receptance is produced on (default: every DoF).
     """
 
-    model: LumpedModel
-    modes: int = 0
-
-    @property
-    def name(self) -> str:
-        """The substructure's name."""
-        return self.model.name
+    name: str
+    labels: tuple[str, ...]
+    mass: Sparse
+    damping: Sparse
+    stiffness: Sparse
+    structural: Sparse | None = None
+    evaluation: Evaluation = Evaluation()
+    kept: tuple[str, ...] | None = None
+    details: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def dofs(self) -> tuple[str, ...]:
-        """DoF labels."""
-        return self.model.dofs
+        """The DoFs its receptance is on."""
+        return self.labels if self.kept is None else self.kept
 
-    def basis(self) -> np.ndarray:
-        """Mass-normalised shapes of the lowest :attr:`modes` modes, shape (n_dof, modes).
+    @property
+    def n_dof(self) -> int:
+        """Rows of the matrices."""
+        return len(self.labels)
 
-        Shift-invert about a small negative shift, so free-free (singular K) models work.
+    @property
+    def modes(self) -> int:
+        """Modes kept by the modal path (0 on the other paths)."""
+        return self.evaluation.modes if self.evaluation.method == "modal" else 0
+
+    def matrices(self) -> dict[str, Sparse]:
+        """``M``, ``C``, ``K`` and (if any) ``D`` by their file names."""
+        found = {"M": self.mass, "C": self.damping, "K": self.stiffness}
+        return found if self.structural is None else {**found, "D": self.structural}
+
+    def restricted(self, dofs: tuple[str, ...]) -> MatrixModel:
+        """The same model with its receptance on ``dofs`` only (in label order)."""
+        unknown = sorted(set(dofs) - set(self.labels))
+        if unknown:
+            raise UnknownDofError(f"model {self.name!r} has no DoF {unknown}")
+        wanted = set(dofs)
+        return replace(self, kept=tuple(d for d in self.labels if d in wanted), details={})
+
+    def relabelled(self, labels: tuple[str, ...]) -> MatrixModel:
+        """The model with new row labels (``kept`` mapped along)."""
+        mapping = dict(zip(self.labels, labels))
+        kept = None if self.kept is None else tuple(mapping[d] for d in self.kept)
+        return replace(self, labels=tuple(labels), kept=kept, details={})
+
+    def negated(self) -> MatrixModel:
+        """``-M``, ``-C``, ``-K``, ``-D``: the model as a removed part enters an assembly."""
+        negative = None if self.structural is None else -self.structural
+        return replace(self, mass=-self.mass, damping=-self.damping, stiffness=-self.stiffness,
+                       structural=negative, details={})
+
+    def dense(self) -> LumpedModel:
+        """The model as a dense :class:`LumpedModel` on every DoF (small models only)."""
+        return LumpedModel(self.labels, self.mass.toarray(), self.damping.toarray(),
+                           self.stiffness.toarray(), name=self.name,
+                           structural=None if self.structural is None
+                           else self.structural.toarray())
+
+    def frf(self, frequency: np.ndarray, *, backend: Backend | None = None,
+            progress: bool = False) -> FRF:
+        """Receptance on :attr:`dofs`, m/N, shape (n_freq, n_kept, n_kept).
+
+        Parameters
+        ----------
+        frequency : ndarray, shape (n_freq,)
+            Hz.
+        backend : Backend, optional
+            Where the sparse direct path's chunks of lines run (default: here).
+        progress : bool
+            Progress bars of the eigen-solves on a terminal.
+
+        The path's facts (modes kept, highest mode, error bound) are in
+        :attr:`details` afterwards and in the FRF's metadata.
         """
-        m, k = self.model.mass, self.model.stiffness
-        scale = np.abs(np.diag(k)).max() / max(np.abs(np.diag(m)).max(), np.finfo(float).tiny)
-        _, shapes = scipy.sparse.linalg.eigsh(scipy.sparse.csr_matrix(k), k=self.modes,
-                                              M=scipy.sparse.csr_matrix(m),
-                                              sigma=-1e-6 * scale, which="LM")
-        norms = np.sqrt(np.einsum("ir,ij,jr->r", shapes, m, shapes))
-        return shapes / norms
+        frequency = np.asarray(frequency, dtype=np.float64)
+        method = self.evaluation.method
+        if method == "modal":
+            values = self._modal(frequency, progress)
+        elif method == "craig-bampton":
+            values = self._craig_bampton(frequency, progress)
+        elif self.n_dof <= DENSE_MAX_DOFS:
+            values = self._dense(frequency)
+        else:
+            values = receptance_lines(self._line_problem(), frequency, backend)
+        self.details["evaluation"] = method
+        return FRF(frequency, frozen(values), self.dofs, self.dofs, kind="receptance",
+                   name=self.name, metadata={"evaluation": dict(self.details)})
 
-    def frf(self, frequency: np.ndarray) -> FRF:
-        """Receptance on every DoF, m/N, shape (n_freq, n_dof, n_dof)."""
-        if not self.modes:
-            return self.model.frf(frequency)
-        phi = self.basis()
-        reduced = project(self.model, phi)
-        values = phi @ reduced.frf(frequency).values @ phi.T
-        return FRF(frequency, values, self.dofs, self.dofs, kind="receptance", name=self.name)
+    def _dense(self, frequency: np.ndarray) -> np.ndarray:
+        model = self.dense()
+        rows = positions(self.labels, self.dofs)
+        size = max(1, DENSE_BATCH_BYTES // (16 * self.n_dof**2))
+        values = np.empty((frequency.size, rows.size, rows.size), dtype=np.complex128)
+        identity = np.eye(self.n_dof)
+        for start in range(0, frequency.size, size):
+            chunk = frequency[start:start + size]
+            solved = np.linalg.solve(model.dynamic_stiffness(chunk),
+                                     np.broadcast_to(identity, (chunk.size,) + identity.shape))
+            values[start:start + size] = solved[:, rows][:, :, rows]
+        return values
 
+    def _line_problem(self) -> LineProblem:
+        rows = positions(self.labels, self.dofs)
+        csc = {key: scipy.sparse.csc_array(m) for key, m in self.matrices().items()}
+        return LineProblem(self.name, csc["M"], csc["C"], csc["K"], csc.get("D"), rows, rows)
+
+    def _modal(self, frequency: np.ndarray, progress: bool) -> np.ndarray:
+        options = self.evaluation
+        modes = lowest_modes(self.mass, self.stiffness, count=options.modes,
+                             below_hz=options.below_hz, name=self.name, progress=progress)
+        needed = positions(self.labels, self.dofs)
+        residual = residual_flexibility(self.mass, self.stiffness, modes, needed, self.name) \
+            if options.residual and modes.shapes.shape[1] < self.n_dof else None
+        values = ModalSum.project(modes, self.damping, self.structural, needed,
+                                  residual).receptance(frequency)
+        top = float(modes.frequencies_hz[-1])
+        self.details.update(modes=int(modes.shapes.shape[1]), highest_mode_hz=top,
+                            residual=residual is not None)
+        if residual is not None:
+            self.details["error_bound"] = _error_bound(frequency, values, residual, top)
+        return values
+
+    def reduced(self, *, progress: bool = False) -> Reduced:
+        """The Craig-Bampton reduced model on :attr:`dofs` (see :meth:`Reduced.save`)."""
+        options = self.evaluation
+        return reduce(self.name, self.labels, self.matrices(), self.dofs, count=options.modes,
+                      below_hz=options.below_hz, progress=progress)
+
+    def _craig_bampton(self, frequency: np.ndarray, progress: bool) -> np.ndarray:
+        cb = self.reduced(progress=progress)
+        small = cb.matrices
+        zeros = np.zeros_like(small["K"])
+        model = LumpedModel(cb.dofs, small["M"], small.get("C", zeros), small["K"],
+                            name=self.name, structural=small.get("D"))
+        n_b = len(cb.boundary)
+        values = model.frf(frequency).values[:, :n_b, :n_b]
+        self.details.update(modes=int(cb.fixed_interface_hz.size),
+                            highest_mode_hz=float(cb.fixed_interface_hz[-1])
+                            if cb.fixed_interface_hz.size else 0.0)
+        return values
+
+
+def _error_bound(frequency: np.ndarray, values: np.ndarray, residual: np.ndarray,
+                 top_hz: float) -> dict[str, float]:
+    """The modal path's bound on its error, relative to each entry's peak, at the band's
+    lines below 1/5 of the highest kept mode and at all lines below it."""
+    peak = np.abs(values).max(axis=0)
+    share = float((np.abs(residual) / np.where(peak > 0, peak, np.inf)).max())
+    bound = truncation_bound(frequency, top_hz) * share
+    fifth = frequency <= top_hz / 5
+    below = frequency < top_hz
+    return {"relative_to_peak_below_fifth": float(bound[fifth].max()) if fifth.any() else 0.0,
+            "relative_to_peak_below_top": float(bound[below].max()) if below.any() else 0.0,
+            "highest_mode_hz": top_hz}

@@ -1,0 +1,104 @@
+"""TOML values -> frozen dataclasses, by the dataclasses' type hints.
+
+The generic half of the config layer: :func:`parse` walks a dataclass's fields and
+their hints (dataclasses, ``Literal``, tuples, tables, unions, scalars), so adding a
+key to the schema (:mod:`pipeline.config`) means adding a field.  Every problem is
+appended with its key path instead of raised, so a file's problems come together.
+"""
+
+from __future__ import annotations
+
+import types
+import typing
+from dataclasses import MISSING, fields, is_dataclass
+from typing import Any, Literal
+
+
+def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+    """Convert ``data`` to ``cls`` (a dataclass or type hint), appending problems."""
+    if is_dataclass(cls):
+        return _parse_dataclass(cls, data, path, problems)
+    if cls is Any:  # checked by whatever consumes it (e.g. a filter's parameters)
+        return data
+    origin, args = typing.get_origin(cls), typing.get_args(cls)
+    if origin is Literal:
+        if data not in args:
+            problems.append(f"{path}: expected one of {list(args)}, got {data!r}")
+        return data
+    if origin is tuple:
+        if not isinstance(data, list):
+            problems.append(f"{path}: expected an array, got {type(data).__name__} {data!r}")
+            return ()
+        if args[-1] is Ellipsis:
+            return tuple(parse(args[0], item, f"{path}[{i}]", problems)
+                         for i, item in enumerate(data))
+        if len(data) != len(args):
+            problems.append(f"{path}: expected {len(args)} items, got {len(data)}: {data!r}")
+            return ()
+        return tuple(parse(a, item, f"{path}[{i}]", problems)
+                     for i, (a, item) in enumerate(zip(args, data)))
+    if origin is dict:
+        if not isinstance(data, dict):
+            problems.append(f"{path}: expected a table, got {data!r}")
+            return {}
+        return {key: parse(args[1], value, f"{path}.{key}", problems)
+                for key, value in data.items()}
+    if origin in (typing.Union, types.UnionType):
+        if data is None and type(None) in args:
+            return None
+        return _parse_union([a for a in args if a is not type(None)], data, path, problems)
+    return _parse_scalar(cls, data, path, problems)
+
+
+def _parse_union(options: list[Any], data: Any, path: str, problems: list[str]) -> Any:
+    """The first alternative that ``data`` parses as; else the first one's problems."""
+    first: list[str] = []
+    for i, option in enumerate(options):
+        found: list[str] = []
+        value = parse(option, data, path, found)
+        if not found:
+            return value
+        first = first or found
+    problems.extend(first if len(options) == 1 else
+                    [f"{path}: expected one of {[_name(o) for o in options]}, got "
+                     f"{type(data).__name__} {data!r}"])
+    return None
+
+
+def _name(hint: Any) -> str:
+    if typing.get_origin(hint) is Literal:
+        return " | ".join(map(repr, typing.get_args(hint)))
+    if typing.get_origin(hint) is dict:
+        return "table"
+    return getattr(hint, "__name__", str(hint))
+
+
+def _parse_scalar(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+    accepted = {float: (int, float), int: (int,), str: (str,), bool: (bool,)}[cls]
+    if isinstance(data, bool) and cls is not bool or not isinstance(data, accepted):
+        problems.append(f"{path}: expected {cls.__name__}, got {type(data).__name__} {data!r}")
+        return cls()
+    return cls(data)
+
+
+def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+    if not isinstance(data, dict):
+        problems.append(f"{path or 'config'}: expected a table, got {data!r}")
+        return None
+    hints = typing.get_type_hints(cls)
+    public = [f for f in fields(cls) if not f.metadata.get("internal")]
+    names = {f.name for f in public}
+    prefix = f"{path}." if path else ""
+    for key in data:
+        if key not in names:
+            problems.append(f"{prefix}{key}: unknown key; allowed keys here: {sorted(names)}")
+    before = len(problems)
+    values = {}
+    for f in public:
+        if f.name in data:
+            values[f.name] = parse(hints[f.name], data[f.name], prefix + f.name, problems)
+        elif f.default is MISSING and f.default_factory is MISSING:
+            problems.append(f"{prefix}{f.name}: missing required key ({f.metadata['doc']})")
+    if len(problems) > before:
+        return None
+    return cls(**values)
