@@ -176,6 +176,20 @@ def _rig_files(runs: Mapping[str, Run]) -> str:
             f"component error of `lm-fbs` is {percent(float(per_line.median()))}.")
 
 
+def _fe_frame(runs: Mapping[str, Run]) -> str:
+    summary = runs["main"].summary
+    errors = summary["max_relative_error"]
+    frame = summary["matrix_models"]["frame"]
+    component, at = worst_component(runs["main"], "lm-fbs")
+    lowest = at == runs["main"].frf().frequency_hz.min()
+    return (f"`grcfbs run data/fe_frame.toml`: the frame's FRF on {frame['responses']} of its "
+            f"{frame['dofs']:,} DoFs ({frame['evaluation']} path); against the exact assembly "
+            f"`lm-fbs` {error(errors['lm-fbs'])} and `jetmundsen` {error(errors['jetmundsen'])} "
+            f"(`lm-fbs` worst on {component} at {at:.3g} Hz"
+            + (", the lowest line, where the free-free frame's dynamic stiffness is least "
+               "well conditioned)." if lowest else ")."))
+
+
 def _layout_check(summary: dict) -> str:
     """The layout checks of a run's VP substructures, as a sentence ("" without any)."""
     parts = []
@@ -275,6 +289,7 @@ EXAMPLES: dict[str, Example] = {
                         timing=True, screenshot=True),
     "half_car_from_files": Example("half_car_from_files.toml", _from_files),
     "lumped_chain": Example("lumped_chain.toml", _lumped_chain),
+    "fe_frame": Example("fe_frame.toml", _fe_frame, timing=True),
     "rig_files": Example("rig_files.toml", _rig_files, companions={"model": "rig_model.toml"}),
     "vpt_mounts": Example("vpt_mounts.toml", partial(_virtual_points, "vpt_mounts.toml")),
     "half_car_vpt": Example("half_car_vpt.toml", partial(_virtual_points, "half_car_vpt.toml")),

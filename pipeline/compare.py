@@ -8,13 +8,18 @@ import scipy.signal
 from pipeline.frf import FRF
 
 
+#: A reference component smaller than this share of the largest is numerically zero.
+ZERO_SHARE = 1e-9
+
+
 def relative_error(frf: FRF, reference: FRF) -> np.ndarray:
     """``|H - H_ref| / max_f |H_ref|`` per line and component.
 
     Each component is scaled by its own largest reference magnitude, so the
     metric is not inflated at anti-resonances where ``|H_ref|`` nearly vanishes.
-    A component that is zero on every line (e.g. in-plane against out-of-plane
-    DoFs of a plate) is scaled by the largest magnitude of the whole reference.
+    A component whose peak is below :data:`ZERO_SHARE` of the whole reference's
+    largest magnitude (zero but for rounding: in-plane against out-of-plane DoFs
+    of a flat plate) is scaled by that share of it instead.
 
     Returns
     -------
@@ -24,7 +29,8 @@ def relative_error(frf: FRF, reference: FRF) -> np.ndarray:
     frf.require_same_axis(reference)
     aligned = frf.select(reference.outputs, reference.inputs)
     scale = np.abs(reference.values).max(axis=0, keepdims=True)
-    scale = np.where(scale > 0, scale, scale.max(initial=0.0) or 1.0)
+    scale = np.maximum(scale, ZERO_SHARE * scale.max(initial=0.0))
+    scale = np.where(scale > 0, scale, 1.0)
     return np.abs(aligned.values - reference.values) / scale
 
 

@@ -162,10 +162,9 @@ class Substructure(FileSource):
         "lumped, matrices: proportional damping [alpha, beta], C += alpha M + beta K", None)
     loss_factor: float = _doc("lumped, matrices: structural damping, K (1 + j eta)", 0.0)
     matrices: str | dict[str, str] | None = _doc(
-        "matrices: an .npz file with arrays M, K (C, dofs optional), or a table "
-        "{M = 'M.mtx', K = 'K.mtx', C = 'C.mtx'} of Matrix Market (or .npy) files", None)
-    matrix_names: dict[str, str] = _doc(
-        "matrices (Nastran file): DMIG name of each matrix, e.g. {M = 'MAAX', K = 'KAAX'}", {})
+        "matrices: an .npz file with arrays M, K (C, D, dofs optional; dense or CSR parts), an "
+        "Ansys .full file (the ansys extra), or a table {M = 'M.mtx', K = 'K.mtx', C = "
+        "'C.mtx'} of Matrix Market, scipy sparse .npz or .npy files; kept sparse", None)
     dofs: tuple[str, ...] = _doc("matrices: DoF label of each matrix row (required for "
                                  ".mtx; an .npz may hold them as 'dofs')", ())
     dofs_file: str | None = _doc(

@@ -38,7 +38,7 @@ SOURCE_KEYS: Mapping[str, tuple[str, ...]] = {
     "half-car": (),
     "lumped": ("masses", "springs", "dampers", "rigid_bars", "torsional_springs", "rayleigh",
                "loss_factor"),
-    "matrices": ("matrices", "matrix_names", "dofs", "dofs_file", "evaluation", "modes",
+    "matrices": ("matrices", "dofs", "dofs_file", "evaluation", "modes",
                  "modes_below_hz", "residual", "responses", "rayleigh", "loss_factor"),
     "modal": ("frequencies_hz", "damping_ratios", "shapes", "modes_file",
               "residual_flexibility", "residual_inertia"),
@@ -230,7 +230,7 @@ def build_matrices(s: Substructure, config: StudyConfig, where: str, problems: l
                         "{M = 'M.mtx', K = 'K.mtx'}")
         return None
     try:
-        matrices, stored, responses = read_matrices(_matrix_source(s, config), s.matrix_names)
+        matrices, stored, responses = read_matrices(_matrix_source(s, config))
     except PipelineError as err:
         problems.append(f"{where}.matrices: {err}")
         return None

@@ -297,13 +297,19 @@ def coupled_sides(dofs: tuple[str, ...], built: Sequence[Source]
             tuple(d for d in dofs if d in inputs or d not in outputs))
 
 
+def _direction(label: str) -> str:
+    """The direction of a ``"node:dir"`` label (the label itself otherwise)."""
+    return label.split(":")[-1]
+
+
 def default_components(config: StudyConfig, built: list[Source], dofs: tuple[str, ...]
                        ) -> tuple[tuple[str, str], ...]:
     """The driving point of each interface, then one transfer path per substructure pair.
 
     A transfer path goes from the first DoF of one substructure that is not on an
-    interface (else its first DoF) to that of the other; removed substructures
-    have none.
+    interface, preferring one along a direction of its interface DoFs (an FE plate
+    coupled in +Z: a +Z DoF, not an in-plane one), else its first DoF, to that of
+    the other; removed substructures have none.
     """
     kept = _kept(config)
     on_interface = {d for pair in config.coupling.interfaces for d in pair}
@@ -311,8 +317,10 @@ def default_components(config: StudyConfig, built: list[Source], dofs: tuple[str
     own = []
     for model in (m for s, m in zip(config.substructures, built) if not s.remove):
         labels = [kept.get(d, d) for d in model.dofs]
+        directions = {_direction(d) for d in model.dofs if d in on_interface}
         inner = [kept.get(d, d) for d in model.dofs if d not in on_interface]
-        own.append((inner or labels)[0])
+        aligned = [d for d in inner if _direction(d) in directions]
+        own.append((aligned or inner or labels)[0])
     transfer = [(a, b) for a, b in combinations(own, 2)]
     return tuple(c for c in dict.fromkeys(driving + transfer) if set(c) <= set(dofs))
 
@@ -376,36 +384,44 @@ def _assembled(config: StudyConfig, built: list[Source], dofs: tuple[str, ...],
     return AssembledModel(whole.model, dofs, output)
 
 
+def _refusals(truth: AssembledModel, removes: bool) -> dict[str, str]:
+    """Why each reference method cannot solve ``truth``, by method name."""
+    if truth.sparse:
+        reason = (f"needs dense matrices, and the assembly is sparse ({truth.model.n_dof} DoFs, "
+                  f"a matrix model over {DENSE_MAX_DOFS})")
+        return {m: reason for m in ("determinant", "modal-complex", "modal-real")}
+    refused = {}
+    n = len(truth.model.dofs)
+    if n > DETERMINANT_MAX_DOFS:
+        refused["determinant"] = (f"costs n^5 per line; the assembly has {n} coordinates "
+                                  f"(limit {DETERMINANT_MAX_DOFS})")
+    if removes:
+        modal = ("needs a positive-definite mass matrix, and a removed substructure enters the "
+                 "assembly with -M")
+    elif truth.model.structural is not None:
+        modal = "assumes viscous damping, and a substructure has a loss_factor"
+    else:
+        return refused
+    return {**refused, "modal-complex": modal, "modal-real": modal}
+
+
 def reference_methods(plan: Plan) -> tuple[str, ...]:
-    """The reference methods a study runs: ``[reference] methods``, or only ``direct`` for
-    a sparse assembly when methods were not given (the others need dense matrices)."""
+    """The reference methods a study runs: ``[reference] methods`` as given, else those
+    of the default list that can solve its assembly."""
     section = plan.config.reference
-    if plan.truth is not None and plan.truth.sparse and "methods" not in given_keys(section):
-        return ("direct",)
-    return section.methods
+    if "methods" in given_keys(section):
+        return section.methods
+    refused = _refusals(plan.truth, bool(plan.removed))
+    return tuple(m for m in section.methods if m not in refused)
 
 
 def _check_methods(section: ReferenceSection, truth: AssembledModel, removes: bool,
                    problems: list[str]) -> None:
-    if truth.sparse:
-        dense = [m for m in section.methods if m != "direct"]
-        if dense and "methods" in given_keys(section):
-            problems.append(f"reference.methods: {dense} need dense matrices, and the assembly "
-                            f"is sparse ({truth.model.n_dof} DoFs, a matrix model over "
-                            f"{DENSE_MAX_DOFS}); keep methods = [\"direct\"]")
-        return
+    if "methods" in given_keys(section):
+        refused = _refusals(truth, removes)
+        problems += [f"reference.methods: {m} {refused[m]}; remove it (direct always applies)"
+                     for m in section.methods if m in refused]
     n = len(truth.model.dofs)
-    if "determinant" in section.methods and n > DETERMINANT_MAX_DOFS:
-        problems.append(f"reference.methods: determinant costs n^5 per line; the assembly has "
-                        f"{n} coordinates (limit {DETERMINANT_MAX_DOFS}); remove it")
-    modal = [m for m in section.methods if m.startswith("modal")]
-    if modal and removes:
-        problems.append(f"reference.methods: {modal} need a positive-definite mass matrix, and "
-                        "a removed substructure enters the assembly with -M; keep "
-                        "methods = [\"direct\"] (and determinant)")
-    elif modal and truth.model.structural is not None:
-        problems.append(f"reference.methods: {modal} assume viscous damping, and a substructure "
-                        "has a loss_factor; keep direct (and determinant)")
     if not 0 <= section.modal_modes <= n:
         problems.append(f"reference.modal_modes: must be 0 (all) .. {n}, "
                         f"got {section.modal_modes}")

@@ -145,8 +145,22 @@ def component_peaks(result: StudyResult) -> dict[str, dict[str, list[float]]]:
 
 def truncations(plan: Plan) -> dict[str, dict[str, int]]:
     """Matrix substructures computed by modal synthesis: modes kept of DoFs."""
-    return {m.name: {"modes": m.modes, "dofs": len(m.dofs)} for m in plan.substructures
-            if isinstance(m, MatrixModel) and m.modes}
+    return {m.name: {"modes": m.details.get("modes", m.modes), "dofs": m.n_dof}
+            for m in plan.substructures if isinstance(m, MatrixModel)
+            and m.evaluation.method == "modal"}
+
+
+def matrix_models(plan: Plan) -> dict[str, dict[str, Any]]:
+    """Each matrix model (and a sparse assembled reference): its size, the DoFs its
+    FRF was produced on, its evaluation path and what that path reported (modes
+    kept, highest kept mode, the modal path's error bound relative to each entry's
+    peak)."""
+    models = [m for m in plan.substructures if isinstance(m, MatrixModel)]
+    if plan.truth is not None and plan.truth.sparse:
+        models.append(plan.truth.model)
+    return {m.name: {"dofs": m.n_dof, "responses": len(m.dofs),
+                     "evaluation": m.evaluation.method, **m.details}
+            for m in models}
 
 
 def worst(errors: dict[str, np.ndarray], frf: FRF) -> dict[str, dict[str, Any]]:
@@ -217,6 +231,8 @@ def summary(result: StudyResult) -> dict[str, Any]:
         document["parameters"] = {name: value for name, value, _, _ in plan.parameters.table()}
     if truncations(plan):
         document["modal_synthesis"] = truncations(plan)
+    if matrix_models(plan):
+        document["matrix_models"] = matrix_models(plan)
     if plan.virtual_points:
         document["virtual_points"] = {name: consistency_summary(points)
                                       for name, points in plan.virtual_points.items()}

@@ -260,13 +260,14 @@ def test_removed_modal_methods_and_files_refuse_the_assembled_reference(chains, 
     """The signed assembly has -M (no modal reference) and needs every part analytic."""
     assembly = {"name": "assembly", "model": "lumped", **chains["assembly"]}
     analytic = write_study(chains["dir"] / "modal.toml", [assembly, chains["removed"]],
-                           [[chains["tip"], "b1"]], ["lm-fbs"], {"model": "assembled"})
+                           [[chains["tip"], "b1"]], ["lm-fbs"],
+                           {"model": "assembled", "methods": ["direct", "modal-real"]})
     measured = write_study(chains["dir"] / "file.toml",
                            [{"name": "assembly", "file": "assembly.parquet"},
                             chains["removed"]], [[chains["tip"], "b1"]], ["lm-fbs"],
                            {"model": "assembled", "methods": ["direct"]})
-    for path, key in ((analytic, "reference.methods: ['modal-complex', 'modal-real'] need "
-                                 "a positive-definite mass matrix"),
+    for path, key in ((analytic, "reference.methods: modal-real needs a positive-definite "
+                                 "mass matrix"),
                       (measured, "reference.model: 'assembled' needs every substructure "
                                  "analytic")):
         out = chains["dir"] / f"out-{path.stem}"

@@ -534,9 +534,12 @@ def test_loss_factor_couples_exactly_and_refuses_the_modal_references(tmp_path: 
     result = run_study(write(tmp_path, _head(chain) + entries + direct_only))
     assert float(result.errors["lm-fbs"].max()) < 1e-10
     assert float(result.errors["determinant"].max()) < 1e-10
-    config = write(tmp_path, _head(chain) + entries + _tail(chain))
+    defaults = run_study(write(tmp_path, _head(chain) + entries + _tail(chain)))
+    assert set(defaults.references) == {"direct", "determinant"}  # the defaults that apply
+    modal = _tail(chain, 'model = "assembled"\nmethods = ["direct", "modal-complex"]')
+    config = write(tmp_path, _head(chain) + entries + modal)
     assert main(["run", str(config), "--out", str(tmp_path / "out")]) == 2
-    assert ("reference.methods: ['modal-complex', 'modal-real'] assume viscous damping"
+    assert ("reference.methods: modal-complex assumes viscous damping"
             in capsys.readouterr().err)
 
 

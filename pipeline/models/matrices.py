@@ -10,10 +10,11 @@ modes + lines x needed^2), never O(n_dof^2).  Three evaluation paths:
     (:mod:`pipeline.models.sparse_solve`) for the needed columns.  Exact.
 ``modal``
     The lowest ``modes`` modes (or all below ``modes_below_hz``) by sparse
-    shift-invert, damping projected onto them, plus the static residual of the
-    truncated modes (:mod:`pipeline.models.modal_synthesis`).  Its error below the
-    first truncated mode ``f_c`` is bounded by ``(f / f_c)^2 / (1 - (f / f_c)^2)``
-    times the residual; without the residual it is the residual itself.
+    shift-invert, damping projected onto them, plus the residual of the truncated
+    modes to second order (static flexibility and its inertia term,
+    :mod:`pipeline.models.modal_synthesis`).  With ``x = (f / f_c)^2`` below the first
+    truncated mode ``f_c`` its error is bounded by ``x^2 / (1 - x)`` times the static
+    residual; without the residual it is the residual itself.
 ``craig-bampton``
     Reduction to the needed DoFs plus fixed-interface modes
     (:mod:`pipeline.models.craig_bampton`), solved densely; exact statically,
@@ -32,8 +33,8 @@ from pipeline.errors import UnknownDofError
 from pipeline.frf import FRF, frozen
 from pipeline.models.craig_bampton import Reduced, reduce
 from pipeline.models.lumped import LumpedModel
-from pipeline.models.modal_synthesis import (ModalSum, lowest_modes, residual_flexibility,
-                                             truncation_bound)
+from pipeline.models.modal_synthesis import (ModalSum, Residual, lowest_modes,
+                                             residual_flexibility, truncation_bound)
 from pipeline.models.sparse_solve import LineProblem, positions, receptance_lines
 
 if TYPE_CHECKING:
@@ -201,7 +202,8 @@ class MatrixModel:
         modes = lowest_modes(self.mass, self.stiffness, count=options.modes,
                              below_hz=options.below_hz, name=self.name, progress=progress)
         needed = positions(self.labels, self.dofs)
-        residual = residual_flexibility(self.mass, self.stiffness, modes, needed, self.name) \
+        residual = residual_flexibility(self.mass, self.stiffness, self.structural, modes,
+                                        needed, self.name) \
             if options.residual and modes.shapes.shape[1] < self.n_dof else None
         values = ModalSum.project(modes, self.damping, self.structural, needed,
                                   residual).receptance(frequency)
@@ -232,12 +234,14 @@ class MatrixModel:
         return values
 
 
-def _error_bound(frequency: np.ndarray, values: np.ndarray, residual: np.ndarray,
+def _error_bound(frequency: np.ndarray, values: np.ndarray, residual: Residual,
                  top_hz: float) -> dict[str, float]:
     """The modal path's bound on its error, relative to each entry's peak, at the band's
-    lines below 1/5 of the highest kept mode and at all lines below it."""
+    lines below 1/5 of the highest kept mode and at all lines below it (entries below
+    1e-9 of the largest peak count as zero, as in the study's errors)."""
     peak = np.abs(values).max(axis=0)
-    share = float((np.abs(residual) / np.where(peak > 0, peak, np.inf)).max())
+    peak = np.maximum(peak, 1e-9 * peak.max(initial=0.0))
+    share = float((np.abs(residual.static) / np.where(peak > 0, peak, np.inf)).max())
     bound = truncation_bound(frequency, top_hz) * share
     fifth = frequency <= top_hz / 5
     below = frequency < top_hz

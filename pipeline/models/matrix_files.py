@@ -11,8 +11,9 @@ An FE export arrives as one of:
 A table ``{M = ..., K = ..., C = ...}`` of files, one matrix each
     Matrix Market (``.mtx``, :func:`scipy.io.mmread`), scipy sparse ``.npz``
     (:func:`scipy.sparse.save_npz`) or ``.npy`` (:func:`numpy.load`).
-Nastran DMIG cards (``.pch``, ``.bdf``, ``.dat``)
-    Read with pyNastran (the ``nastran`` extra), see :mod:`pipeline.models.nastran`.
+An Ansys MAPDL ``.full`` file
+    ``K`` and ``M`` on the free DoFs, read with ansys-mapdl-reader (the ``ansys``
+    extra), see :mod:`pipeline.models.ansys`.
 
 Every matrix is returned as a ``scipy.sparse.csr_array`` of float64: a sparse input
 is never made dense.  A DoF table (:func:`read_dof_table`) labels the rows: a CSV
@@ -29,13 +30,11 @@ import pandas as pd
 import scipy.io
 import scipy.sparse
 
-from pipeline.dofs import format_dof
+from pipeline.dofs import format_dof, is_dof_label, parse_dof
 from pipeline.errors import DofLabelError, IngestError
 
 #: Matrix names: mass, viscous damping, stiffness, structural damping.
 MATRIX_NAMES = ("M", "K", "C", "D")
-#: Suffixes of Nastran files holding DMIG cards.
-NASTRAN_SUFFIXES = (".pch", ".bdf", ".dat", ".nas")
 _SPARSE_PARTS = ("data", "indices", "indptr", "shape")
 
 Matrices = dict[str, scipy.sparse.csr_array]
@@ -87,25 +86,22 @@ def _archive(path: Path) -> tuple[dict[str, object], dict[str, np.ndarray]]:
     return matrices, labels
 
 
-def read_matrices(source: Path | Mapping[str, Path], names: Mapping[str, str] | None = None
+def read_matrices(source: Path | Mapping[str, Path]
                   ) -> tuple[Matrices, tuple[str, ...], tuple[str, ...]]:
     """Matrices ``M``, ``K`` (``C``, ``D``) and the labels a source holds, kept sparse.
 
     Parameters
     ----------
     source : Path or mapping of name to Path
-        An ``.npz`` archive, a Nastran file with DMIG cards, or ``{"M": path, "K":
-        path, ...}`` of ``.mtx``, sparse ``.npz`` or ``.npy`` files.
-    names : mapping of str to str, optional
-        Nastran: the DMIG name of each matrix (default ``MAAX``, ``KAAX``, ``BAAX``,
-        ``K4AAX``).
+        An ``.npz`` archive, an Ansys ``.full`` file, or ``{"M": path, "K": path,
+        ...}`` of ``.mtx``, sparse ``.npz`` or ``.npy`` files.
 
     Returns
     -------
     matrices : dict of str to scipy.sparse.csr_array, shape (n_dof, n_dof)
     dofs : tuple of str
-        Row labels the source holds (an archive's ``dofs``, Nastran's grid and
-        component); empty for plain matrix files.
+        Row labels the source holds (an archive's ``dofs``, Ansys' node and DoF
+        key); empty for plain matrix files.
     responses : tuple of str
         An archive's ``responses`` (a reduced model's physical DoFs); else empty.
 
@@ -115,10 +111,14 @@ def read_matrices(source: Path | Mapping[str, Path], names: Mapping[str, str] | 
         Unreadable file, missing or unknown matrix, naming the file.
     """
     responses: tuple[str, ...] = ()
-    if isinstance(source, Path) and source.suffix.lower() in NASTRAN_SUFFIXES:
-        from pipeline.models.nastran import read_dmig
-        found, dofs = read_dmig(source, names)
+    if isinstance(source, Path) and source.suffix.lower() == ".full":
+        from pipeline.models.ansys import read_full
+        found, dofs = read_full(source)
         where = str(source)
+    elif isinstance(source, Path) and source.suffix.lower() != ".npz":
+        raise IngestError(f"{source}: one matrices file is an .npz archive (M, K, ...) or an "
+                          "Ansys .full file; give other files as a table, e.g. matrices = "
+                          "{M = 'M.mtx', K = 'K.mtx'}")
     elif isinstance(source, Path):
         found, labels = _archive(source)
         dofs = tuple(str(d) for d in labels.get("dofs", ()))
@@ -178,22 +178,28 @@ def read_dof_table(path: Path) -> tuple[str, ...]:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise IngestError(f"{path}: cannot read the DoF table: {err}") from err
-    lines = [line.strip() for line in text.splitlines()]
-    lines = [line for line in lines if line and not line.startswith("#")]
+    lines = [line.split("#")[0].strip() for line in text.splitlines()]
+    lines = [line for line in lines if line]
     header = [cell.strip().lower() for cell in lines[0].split(",")] if lines else []
     if {"node", "direction"} <= set(header):
-        return _node_direction_table(path)
-    if not lines:
+        labels = _node_direction_table(path)
+    elif not lines:
         raise IngestError(f"{path}: the DoF table has no label; give one label per line or a "
                           "CSV with columns node, direction")
-    return tuple(lines)
+    else:
+        labels = tuple(str(parse_dof(line)) if is_dof_label(line) else line for line in lines)
+    negative = [label for label in labels if is_dof_label(label) and ":-" in label]
+    if negative:
+        raise IngestError(f"{path}: matrix rows are DoFs along positive axes, got "
+                          f"{negative[:5]}; export the model in global positive axes")
+    return labels
 
 
 def _node_direction_table(path: Path) -> tuple[str, ...]:
     table = pd.read_csv(path, comment="#", skipinitialspace=True, dtype=str)
     table.columns = [str(c).strip().lower() for c in table.columns]
     labels = []
-    for row, (node, direction) in enumerate(zip(table["node"], table["direction"]), start=2):
+    for row, (node, direction) in enumerate(zip(table["node"], table["direction"]), start=1):
         try:
             direction = str(direction).strip()
             code = int(direction) if direction.lstrip("+-").isdigit() else None
@@ -203,7 +209,7 @@ def _node_direction_table(path: Path) -> tuple[str, ...]:
             sign = -1 if direction.startswith("-") else 1
             labels.append(format_dof(int(str(node).strip()), name.lstrip("+-"), sign))
         except (ValueError, IndexError, DofLabelError) as err:
-            raise IngestError(f"{path}: line {row}: node {node!r}, direction {direction!r} is "
+            raise IngestError(f"{path}: data row {row}: node {node!r}, direction {direction!r} is "
                               f"not a DoF (node >= 1, direction +X .. +RZ or 1-6): "
                               f"{err}") from err
     return tuple(labels)

@@ -10,17 +10,20 @@ receptance at the needed DoFs ``n`` is
 
 with mass-normalised shapes ``Phi``, the damping projected onto the kept modes
 (``C_q = Phi^T C Phi``, ``D_q = Phi^T D Phi``, full: non-proportional damping is
-kept among the kept modes) and ``R`` the residual flexibility of the truncated modes,
+kept among the kept modes) and ``R`` the residual of the truncated modes,
 
-    R = [P^T (K - s M)^-1 P]_nn = sum over truncated r of phi_r phi_r^T / (w_r^2 - s),
+    R(w) = G + (w^2 - s) G M G,   G = [P^T (K + j D - s M)^-1 P]
+         = sum over truncated r of phi_r phi_r^T / (w_r^2 (1 + j eta) - s)
 
-``P = I - M Phi Phi^T`` the M-orthogonal projector that removes the kept modes
-(rigid-body modes included), solved for the needed columns only.  The projection
-avoids subtracting the large kept-mode terms from ``(K - s M)^-1``, so ``R`` keeps its
-digits for free-free models; ``s = -1e-4 w_max^2`` (``w_max`` the highest kept mode)
-makes ``R`` the static residual to 1e-4.  What remains is the dynamic part of the
-truncated modes, ``sum phi phi^T w^2 / (w_r^2 (w_r^2 - w^2))``: it grows as
-``(f / f_c)^2`` below the first truncated mode ``f_c`` (:func:`truncation_bound`).
+(for a loss factor, ``D = eta K``), ``P = I - M Phi Phi^T`` the M-orthogonal
+projector that removes the kept modes (rigid-body modes included), solved for the
+needed columns only.  ``G`` is the static residual flexibility, ``G M G`` its first
+frequency term (the truncated modes' inertia): together the truncated modes to second
+order in ``(f / f_c)^2``.  The projection avoids subtracting the large kept-mode
+terms from ``(K - s M)^-1``, so ``R`` keeps its digits for free-free models; the
+shift ``s = -1e-4 w_max^2`` (``w_max`` the highest kept mode) keeps the factor
+regular.  What remains grows as ``(f / f_c)^4`` below the first truncated mode ``f_c``
+(:func:`truncation_bound`); viscous damping of the truncated modes is left out.
 """
 
 from __future__ import annotations
@@ -133,46 +136,81 @@ def lowest_modes(mass: scipy.sparse.sparray, stiffness: scipy.sparse.sparray, *,
     return Modes(modes.eigenvalues[:keep], modes.shapes[:, :keep])
 
 
-def residual_flexibility(mass: scipy.sparse.sparray, stiffness: scipy.sparse.sparray,
-                         modes: Modes, needed: np.ndarray, name: str = "") -> np.ndarray:
-    """Static flexibility of the truncated modes at the needed DoFs, m/N.
+@dataclass(frozen=True)
+class Residual:
+    """The truncated modes at the needed DoFs, to second order in frequency.
 
-    ``[P^T (K - s M)^-1 P]`` on the needed rows and columns (module notes), symmetric.
+    ``sum_trunc phi phi^T / (w_r^2 (1 + j eta) - w^2) ~ static + (w^2 - sigma) inertia``.
+
+    Attributes
+    ----------
+    static : ndarray, shape (n_needed, n_needed)
+        ``G = [P^T (K + j D - sigma M)^-1 P]``, m/N.
+    inertia : ndarray, shape (n_needed, n_needed)
+        ``G M G``, m/N s^2.
+    sigma : float
+        The shift, rad^2/s^2.
+    """
+
+    static: np.ndarray
+    inertia: np.ndarray
+    sigma: float
+
+    def at(self, omega: np.ndarray) -> np.ndarray:
+        """The residual at each ``omega`` (rad/s), shape (n_freq, n_needed, n_needed)."""
+        return self.static + (omega**2 - self.sigma)[:, None, None] * self.inertia
+
+
+def residual_flexibility(mass: scipy.sparse.sparray, stiffness: scipy.sparse.sparray,
+                         structural: scipy.sparse.sparray | None, modes: Modes,
+                         needed: np.ndarray, name: str = "") -> Residual:
+    """The flexibility of the truncated modes at the needed DoFs (module notes).
+
+    ``G = P^T (K + j D - s M)^-1 P`` (structural damping ``D`` included, exact for a
+    loss factor ``D = eta K``) on the needed columns, and its first frequency term
+    ``G M G``: the truncated modes to second order, so the error left grows as
+    ``(f / f_c)^4`` instead of ``(f / f_c)^2``.
 
     Parameters
     ----------
     needed : ndarray of int, shape (n_needed,)
         Row positions of the needed DoFs.
-
-    Returns
-    -------
-    ndarray, shape (n_needed, n_needed)
     """
     top = float(modes.eigenvalues[-1]) if modes.eigenvalues[-1] > 0 else _scale(mass, stiffness)
     sigma = -1e-4 * top
-    factor = Factor(stiffness - sigma * mass, f"{name}: residual K - sigma M")
+    shifted = stiffness - sigma * mass
+    factor = Factor(shifted if structural is None else shifted + 1j * structural,
+                    f"{name}: residual K - sigma M")
     phi, m_phi = modes.shapes, mass @ modes.shapes
-    rhs = np.zeros((stiffness.shape[0], needed.size))
-    rhs[needed, np.arange(needed.size)] = 1.0
-    rhs -= m_phi @ phi[needed].T
-    solution = factor.solve(rhs)
-    residual = solution[needed] - phi[needed] @ (m_phi.T @ solution)
-    return (residual + residual.T) / 2
+
+    def truncated(vectors: np.ndarray) -> np.ndarray:
+        """``G vectors``: ``P^T (K + j D - s M)^-1 P vectors``."""
+        solution = factor.solve(vectors - m_phi @ (phi.T @ vectors))
+        return solution - phi @ (m_phi.T @ solution)
+
+    unit = np.zeros((stiffness.shape[0], needed.size))
+    unit[needed, np.arange(needed.size)] = 1.0
+    columns = truncated(unit)
+    inertia = truncated(mass @ columns)[needed]
+    static = columns[needed]
+    return Residual((static + static.T) / 2, (inertia + inertia.T) / 2, sigma)
 
 
 def truncation_bound(frequency: np.ndarray, first_truncated_hz: float) -> np.ndarray:
-    """``f^2 / (f_c^2 - f^2)``: the truncated modes' dynamic part relative to ``R``.
+    """``x^2 / (1 - x)``, ``x = (f / f_c)^2``: the error of :class:`Residual` relative to
+    its static part, for truncated modes at ``f_c`` and above.
 
-    Below ``f_c`` each truncated term differs from its static value by this factor
-    or less; at and above ``f_c`` the bound is infinite.
+    Each truncated term ``1 / (w_r^2 - w^2)`` is ``(1 + x_r + x_r^2 / (1 - x_r)) / w_r^2``
+    with ``x_r = (w / w_r)^2 <= x``; the residual keeps the first two terms.  At and
+    above ``f_c`` the bound is infinite.
 
     Returns
     -------
     ndarray, shape (n_freq,)
     """
-    f2, c2 = np.asarray(frequency, dtype=np.float64) ** 2, first_truncated_hz**2
+    x = (np.asarray(frequency, dtype=np.float64) / first_truncated_hz) ** 2
     with np.errstate(divide="ignore"):
-        return np.where(f2 < c2, f2 / np.where(f2 < c2, c2 - f2, 1.0), np.inf)
+        return np.where(x < 1, x**2 / np.where(x < 1, 1 - x, 1.0), np.inf)
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,20 +225,20 @@ class ModalSum:
         The mode shapes at the needed DoFs.
     damping, structural : ndarray, shape (n_modes, n_modes)
         ``Phi^T C Phi`` (1/s) and ``Phi^T D Phi`` (1/s^2).
-    residual : ndarray, shape (n_needed, n_needed), optional
-        :func:`residual_flexibility`, m/N.
+    residual : Residual, optional
+        :func:`residual_flexibility`.
     """
 
     eigenvalues: np.ndarray
     shapes: np.ndarray
     damping: np.ndarray
     structural: np.ndarray
-    residual: np.ndarray | None = None
+    residual: Residual | None = None
 
     @classmethod
     def project(cls, modes: Modes, damping: scipy.sparse.sparray,
                 structural: scipy.sparse.sparray | None, needed: np.ndarray,
-                residual: np.ndarray | None) -> ModalSum:
+                residual: Residual | None) -> ModalSum:
         """Project the damping onto ``modes``; keep the shapes at ``needed``."""
         phi = modes.shapes
         project = (lambda matrix: np.zeros((phi.shape[1],) * 2) if matrix is None
@@ -230,5 +268,7 @@ class ModalSum:
                      + 1j * w[:, :, None] * self.damping - (w**2)[:, :, None] * np.eye(m))
                 block = self.shapes @ np.linalg.solve(z, np.broadcast_to(
                     self.shapes.T, (w.shape[0], m, n)))
+            if self.residual is not None:
+                block += self.residual.at(w[:, 0])
             values[start:start + LINE_CHUNK] = block
-        return values if self.residual is None else values + self.residual
+        return values

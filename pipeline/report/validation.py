@@ -16,8 +16,8 @@ from pipeline.report.noise import add_noise_section, noise_verdict
 from pipeline.report.uncertainty import add_uncertainty_section, band_caption, with_band
 from pipeline.report.virtual_points import add_virtual_points
 from pipeline.report.warnings_box import add_warnings_box
-from pipeline.results import (StudyResult, component_peaks, truncations, verdict, versions,
-                              worst)
+from pipeline.results import (StudyResult, component_peaks, matrix_models, truncations,
+                              verdict, versions, worst)
 from pipeline.warnings_log import collected
 
 if TYPE_CHECKING:
@@ -105,6 +105,24 @@ def _verdict(report: Report, result: StudyResult) -> None:
     for name, cut in truncations(plan).items():
         report.add_text(f"Substructure {name!r} is a modal synthesis of {cut['modes']} of its "
                         f"{cut['dofs']} modes: the errors include the truncation.")
+    for name, facts in matrix_models(plan).items():
+        report.add_text(matrix_model_sentence(name, facts))
+
+
+def matrix_model_sentence(name: str, facts: dict) -> str:
+    """How a matrix model's FRF was evaluated, and the modal path's error bound."""
+    text = (f"Matrix model {name!r}: {facts['dofs']} DoFs, FRF on {facts['responses']} of "
+            f"them, {facts['evaluation']} path")
+    if "modes" in facts:
+        text += f", {facts['modes']} modes up to {facts['highest_mode_hz']:.4g} Hz"
+    bound = facts.get("error_bound")
+    if bound:
+        text += (f", static residual added: its error is bounded by "
+                 f"{bound['relative_to_peak_below_fifth']:.2g} of each entry's peak below "
+                 f"{facts['highest_mode_hz'] / 5:.4g} Hz (1/5 of the highest mode)")
+    elif facts["evaluation"] == "modal":
+        text += ", no residual: the truncated modes' flexibility is missing"
+    return text + "."
 
 
 def _modes(report: Report, result: StudyResult) -> None:
