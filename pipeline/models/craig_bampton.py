@@ -25,8 +25,13 @@ import scipy.sparse
 
 from pipeline.errors import SingularMatrixError
 from pipeline.models.matrix_files import save_matrices
-from pipeline.models.modal_synthesis import Modes, lowest_modes
+from pipeline.models.modal_synthesis import Modes, lowest_modes, stiffness_scale
 from pipeline.models.sparse_solve import Factor
+
+
+#: A fixed-interface eigenvalue below this share of the model's typical K / M ratio is
+#: a rigid-body motion the boundary leaves free (SuperLU meets no exact zero pivot then).
+RIGID_SHARE = 1e-10
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +98,12 @@ def reduce(name: str, labels: tuple[str, ...], matrices: dict[str, scipy.sparse.
     modes: Modes = lowest_modes(csc["M"][inner][:, inner], k_ii, count=count,
                                 below_hz=below_hz, name=f"{name} (fixed interface)",
                                 progress=progress)
+    if modes.eigenvalues[0] <= RIGID_SHARE * stiffness_scale(csc["M"], csc["K"]):
+        raise SingularMatrixError(
+            f"{name}: Craig-Bampton needs boundary DoFs that hold the model statically, and "
+            f"with the {b.size} boundary DoFs held the rest still moves freely (a "
+            f"fixed-interface mode at {modes.frequencies_hz[0]:.3g} Hz); add boundary DoFs "
+            "(responses) or use evaluation = 'modal'")
     order = np.concatenate([b, inner])
     transform = np.zeros((order.size, b.size + modes.shapes.shape[1]))
     transform[:b.size, :b.size] = np.eye(b.size)

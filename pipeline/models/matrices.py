@@ -242,7 +242,7 @@ def _error_bound(frequency: np.ndarray, values: np.ndarray, residual: Residual,
     peak = np.abs(values).max(axis=0)
     peak = np.maximum(peak, 1e-9 * peak.max(initial=0.0))
     share = float((np.abs(residual.static) / np.where(peak > 0, peak, np.inf)).max())
-    bound = truncation_bound(frequency, top_hz) * share
+    bound = truncation_bound(frequency, top_hz, residual.sigma) * share
     fifth = frequency <= top_hz / 5
     below = frequency < top_hz
     return {"relative_to_peak_below_fifth": float(bound[fifth].max()) if fifth.any() else 0.0,

@@ -69,7 +69,7 @@ class Modes:
         return np.sqrt(self.eigenvalues) / (2 * np.pi)
 
 
-def _scale(mass: scipy.sparse.sparray, stiffness: scipy.sparse.sparray) -> float:
+def stiffness_scale(mass: scipy.sparse.sparray, stiffness: scipy.sparse.sparray) -> float:
     """A typical ``K / M`` ratio of the model (rad^2/s^2), for dimensionless shifts."""
     k, m = np.abs(stiffness.diagonal()), np.abs(mass.diagonal())
     return float(np.median(k[k > 0]) / max(np.median(m[m > 0]), np.finfo(float).tiny)) \
@@ -120,7 +120,7 @@ def lowest_modes(mass: scipy.sparse.sparray, stiffness: scipy.sparse.sparray, *,
     if count >= n or count < 0 or (count == 0 and below_hz is None):
         raise DimensionError(f"model {name!r}: modal synthesis needs 1..{n - 1} modes "
                              f"(or a cut-off frequency), got {count}")
-    sigma = -1e-8 * _scale(mass, stiffness)
+    sigma = -1e-8 * stiffness_scale(mass, stiffness)
     factor = Factor(stiffness - sigma * mass, f"{name}: K - sigma M")
     wanted = count if below_hz is None else max(count, min(FIRST_PASS, n - 1))
     with tqdm(desc=f"{name}: eigen-solve", unit="solve", leave=False,
@@ -176,7 +176,8 @@ def residual_flexibility(mass: scipy.sparse.sparray, stiffness: scipy.sparse.spa
     needed : ndarray of int, shape (n_needed,)
         Row positions of the needed DoFs.
     """
-    top = float(modes.eigenvalues[-1]) if modes.eigenvalues[-1] > 0 else _scale(mass, stiffness)
+    top = float(modes.eigenvalues[-1])
+    top = top if top > 0 else stiffness_scale(mass, stiffness)
     sigma = -1e-4 * top
     shifted = stiffness - sigma * mass
     factor = Factor(shifted if structural is None else shifted + 1j * structural,
@@ -196,21 +197,28 @@ def residual_flexibility(mass: scipy.sparse.sparray, stiffness: scipy.sparse.spa
     return Residual((static + static.T) / 2, (inertia + inertia.T) / 2, sigma)
 
 
-def truncation_bound(frequency: np.ndarray, first_truncated_hz: float) -> np.ndarray:
-    """``x^2 / (1 - x)``, ``x = (f / f_c)^2``: the error of :class:`Residual` relative to
-    its static part, for truncated modes at ``f_c`` and above.
+def truncation_bound(frequency: np.ndarray, first_truncated_hz: float,
+                     sigma: float = 0.0) -> np.ndarray:
+    """``y^2 / (1 - y)``, ``y = (w^2 - s) / (w_c^2 - s)``: the error of :class:`Residual`
+    relative to its static part, for truncated modes at ``f_c`` and above.
 
-    Each truncated term ``1 / (w_r^2 - w^2)`` is ``(1 + x_r + x_r^2 / (1 - x_r)) / w_r^2``
-    with ``x_r = (w / w_r)^2 <= x``; the residual keeps the first two terms.  At and
-    above ``f_c`` the bound is infinite.
+    Each truncated term ``1 / (w_r^2 - w^2)`` is ``(1 + y_r + y_r^2 / (1 - y_r)) /
+    (w_r^2 - s)`` with ``y_r = (w^2 - s) / (w_r^2 - s) <= y``; the residual keeps the
+    first two terms.  At and above ``f_c`` the bound is infinite.
+
+    Parameters
+    ----------
+    sigma : float
+        The residual's shift ``s``, rad^2/s^2 (:attr:`Residual.sigma`).
 
     Returns
     -------
     ndarray, shape (n_freq,)
     """
-    x = (np.asarray(frequency, dtype=np.float64) / first_truncated_hz) ** 2
+    omega2 = (2 * np.pi * np.asarray(frequency, dtype=np.float64)) ** 2
+    y = (omega2 - sigma) / ((2 * np.pi * first_truncated_hz) ** 2 - sigma)
     with np.errstate(divide="ignore"):
-        return np.where(x < 1, x**2 / np.where(x < 1, 1 - x, 1.0), np.inf)
+        return np.where(y < 1, y**2 / np.where(y < 1, 1 - y, 1.0), np.inf)
 
 
 @dataclass(frozen=True, eq=False)
