@@ -8,18 +8,20 @@ Free-free grillage plates of about 10^3, 10^4 and 10^5 DoFs
 (:func:`benchmarks.fe_models.plate`: 13 x 13, 41 x 41 and 129 x 129 nodes, six DoFs
 each; structural damping ``D = 0.02 K``, no viscous damping) become a
 :class:`pipeline.models.matrices.MatrixModel` restricted to 9 +Z DoFs spread over
-the plate (:meth:`benchmarks.fe_models.Plate.grid_dofs`), and ``model.frf(frequency)``
-is timed on each evaluation path:
+the plate (:meth:`benchmarks.fe_models.Plate.grid_dofs`; :func:`needed_dofs`), and
+``model.frf(frequency)`` is timed on each evaluation path:
 
 ``direct``
     20 lines 2-60 Hz; its seconds per line are reported too, since a study's cost is
     lines x that.  Where the first line takes over :data:`LINE_LIMIT_S`, only
     :data:`SHORT_LINES` lines are timed.
 ``modal``
-    Every mode below 60 Hz (``Evaluation("modal", 0, 60.0)``), 1000 lines 1-12 Hz.
+    The lowest 150 modes (``Evaluation("modal", 150)``, the residual on), 1000 lines
+    1-12 Hz.
 ``craig-bampton``
-    The 9 DoFs as boundary, every fixed-interface mode below 60 Hz
-    (``Evaluation("craig-bampton", 0, 60.0)``), 1000 lines 1-12 Hz.
+    The 9 DoFs as boundary with the three in-plane DoFs that hold the plate in its
+    plane (a boundary must hold the model statically), the lowest 50 fixed-interface
+    modes (``Evaluation("craig-bampton", 50)``), 1000 lines 1-12 Hz.
 
 Each (size, path) runs in a fresh process of its own: forked from a server that
 imported this module once (``multiprocessing``'s forkserver), so that a case starts in
@@ -32,10 +34,8 @@ inputs, the interpreter and its libraries included.  After the timing, each case
 checks its result: ``direct`` against an independent
 :func:`scipy.sparse.linalg.spsolve` of the full plate at its first and last timed
 line; ``modal`` against the direct path at two lines below 1/5 of its highest kept
-mode (the first and last line of its axis where fewer than two lie there: a plate
-whose only modes below 60 Hz are its rigid-body modes); ``craig-bampton`` against
-the direct path at the first and last line of its axis, both below 1/5 of its
-60 Hz cut-off.  The deviation is the largest over the checked lines of
+mode (the first and last line of its axis where fewer than two lie there);
+``craig-bampton`` against the direct path at the first and last line of its axis.  The deviation is the largest over the checked lines of
 ``max |H - H_ref| / max |H_ref|`` (the line's largest entry as the scale).
 
 Then the exponents ``p`` of ``seconds ~ n^p`` (direct: seconds per line) and ``q``
@@ -94,12 +94,14 @@ PATHS: tuple[str, ...] = ("direct", "modal", "craig-bampton")
 FULL_NODES: tuple[int, ...] = (13, 41, 129)
 #: Nodes per side of the ``--quick`` plates: 150, 600 and 2400 DoFs.
 QUICK_NODES: tuple[int, ...] = (5, 10, 20)
-#: DoFs the receptance is produced on (spread over the plate).
+#: +Z DoFs the receptance is produced on (spread over the plate).
 NEEDED_DOFS = 9
 #: Structural damping ``D`` as a fraction of ``K``.
 LOSS_FACTOR = 0.02
-#: Every mode below this frequency is kept (modal, craig-bampton), Hz.
+#: The direct path's top line; a twelfth of it is the modal paths' (Hz).
 CUT_OFF_HZ = 60.0
+#: Modes kept by the modal paths (``--quick``: the second figure).
+MODES: dict[str, tuple[int, int]] = {"modal": (150, 20), "craig-bampton": (50, 10)}
 #: A direct line slower than this (s) has only :data:`SHORT_LINES` lines timed.
 LINE_LIMIT_S = 20.0
 #: Lines timed on the direct path when a line is slower than :data:`LINE_LIMIT_S`.
@@ -148,16 +150,28 @@ class Case:
 
     def evaluation(self) -> Evaluation:
         """The model's evaluation path."""
-        return Evaluation() if self.path == "direct" else Evaluation(self.path, 0, CUT_OFF_HZ)
+        if self.path == "direct":
+            return Evaluation()
+        return Evaluation(self.path, MODES[self.path][int(self.quick)])
 
 
 # ------------------------------------------------------------------- worker
-def plate_model(grid: Plate, evaluation: Evaluation) -> MatrixModel:
-    """The plate as a matrix model on :data:`NEEDED_DOFS` +Z DoFs."""
+def needed_dofs(grid: Plate, path: str) -> tuple[str, ...]:
+    """:data:`NEEDED_DOFS` +Z DoFs spread over the plate; for craig-bampton (its
+    boundary) also +X and +Y at the first corner and +Y at the next one along x, which
+    hold the plate's in-plane rigid-body motions that +Z DoFs leave free."""
+    dofs = grid.grid_dofs(NEEDED_DOFS)
+    if path != "craig-bampton":
+        return dofs
+    return dofs + (grid.corner_dofs("+X")[0], *grid.corner_dofs("+Y")[:2])
+
+
+def plate_model(grid: Plate, evaluation: Evaluation, dofs: tuple[str, ...]) -> MatrixModel:
+    """The plate as a matrix model with its receptance on ``dofs``."""
     n = len(grid.dofs)
     model = MatrixModel("plate", grid.dofs, grid.mass, scipy.sparse.csr_array((n, n)),
                         grid.stiffness, LOSS_FACTOR * grid.stiffness, evaluation)
-    return model.restricted(grid.grid_dofs(NEEDED_DOFS))
+    return model.restricted(dofs)
 
 
 def timed_frf(model: MatrixModel, frequency: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -224,20 +238,26 @@ def check(case: Case, grid: Plate, model: MatrixModel, lines: np.ndarray,
     else:
         picked = (modal_check_lines(lines, model.details["highest_mode_hz"])
                   if case.path == "modal" else np.array([0, lines.size - 1]))
-        direct = plate_model(grid, Evaluation())
+        direct = plate_model(grid, Evaluation(), model.dofs)
         reference = np.asarray(direct.frf(lines[picked]).values)
     error = deviation(values[picked], reference)
     return {"check_lines_hz": [float(f) for f in lines[picked]], "check_error": error,
             "check_passed": bool(error < TOLERANCE[case.path])}
 
 
+def warm_up(case: Case) -> None:
+    """The case's path on a small plate, untimed (first calls into the libraries)."""
+    small = plate(WARM_UP_NODES, WARM_UP_NODES)
+    evaluation = case.evaluation()
+    plate_model(small, evaluation, needed_dofs(small, case.path)).frf(case.frequency()[:2])
+
+
 def worker(case: Case) -> dict[str, Any]:
     """Warm up, build the case's plate, time its path, then check the result."""
-    plate_model(plate(WARM_UP_NODES, WARM_UP_NODES), case.evaluation()).frf(
-        case.frequency()[:2])
+    warm_up(case)
     baseline = peak_rss_mb()
     grid = plate(case.nodes, case.nodes)
-    model = plate_model(grid, case.evaluation())
+    model = plate_model(grid, case.evaluation(), needed_dofs(grid, case.path))
     reset = reset_peak_rss()
     prepared = peak_rss_mb()
     if case.path == "direct":
@@ -247,7 +267,8 @@ def worker(case: Case) -> dict[str, Any]:
         values, seconds, cpu = timed_frf(model, lines)
     peak = peak_rss_mb()
     details = {k: v for k, v in model.details.items() if k in ("modes", "highest_mode_hz")}
-    return {**asdict(case), "n_dof": len(grid.dofs), "lines": int(lines.size),
+    return {**asdict(case), "n_dof": len(grid.dofs), "n_kept": len(model.dofs),
+            "lines": int(lines.size),
             "seconds": seconds, "cpu_seconds": cpu, "seconds_per_line": seconds / lines.size,
             "peak_rss_mb": peak, "baseline_rss_mb": baseline, "prepared_rss_mb": prepared,
             "peak_rss_reset": reset, **details, **check(case, grid, model, lines, values)}
@@ -378,6 +399,9 @@ def fit_lines(found: list[dict[str, Any]]) -> list[str]:
     """One line per path: ``time grows as n^p, memory as n^q``."""
     out = []
     for f in found:
+        if f["time_exponent"] is None:
+            out.append(f"- {f['path']}: no exponent (fewer than two sizes measured)")
+            continue
         time_of = "seconds per line" if f["path"] == "direct" else "time"
         above = f["memory_above_baseline_exponent"]
         extra = ("" if above is None else f" (n^{above:.2f} above the case's "
@@ -410,10 +434,12 @@ def shown_command(argv: list[str]) -> str:
 def readme_block(argv: list[str], info: dict[str, Any], rows: list[dict[str, Any]],
                  found: list[dict[str, Any]], wall: float) -> str:
     """The README's block: command, machine, what is timed, table and exponents."""
-    timed = (f"`MatrixModel.frf` of free-free grillage plates on {NEEDED_DOFS} +Z DoFs, "
-             f"each (size, path) in a fresh process; direct: 20 lines 2-60 Hz (3 where a "
-             f"line takes over {LINE_LIMIT_S:.0f} s); modal and craig-bampton: every mode "
-             f"below {CUT_OFF_HZ:.0f} Hz, 1000 lines 1-{CUT_OFF_HZ / 5:.0f} Hz; peak RSS "
+    timed = (f"`MatrixModel.frf` of free-free grillage plates on {NEEDED_DOFS} +Z DoFs "
+             "(craig-bampton: and 3 in-plane DoFs at two corners, so that its boundary "
+             "holds the plate), each (size, path) in a fresh process; direct: 20 lines "
+             f"2-60 Hz (3 where a line takes over {LINE_LIMIT_S:.0f} s); modal: the lowest "
+             f"{MODES['modal'][0]} modes, craig-bampton: {MODES['craig-bampton'][0]} "
+             f"fixed-interface modes, 1000 lines 1-{CUT_OFF_HZ / 5:.0f} Hz; peak RSS "
              "includes the interpreter and the plate.")
     return "\n".join([f"`{shown_command(argv)}` ({wall:.0f} s) on {machine_line(info)}:",
                       "", timed, "", table(rows), "", *fit_lines(found)])

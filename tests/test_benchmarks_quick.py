@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -47,3 +49,21 @@ def test_quick_benchmark_writes_rows_whose_checks_pass(tmp_path):
     overhead = next(t for t in report["targets"] if t["target"].startswith("cold-start"))
     assert overhead["value"] == cold["seconds"] - warm["seconds"]
     assert report["machine"]["cpu_count"] >= 1 and "| case |" in done.stdout
+
+
+def test_quick_fe_scaling_runs_every_path_and_its_checks_pass(tmp_path):
+    output = tmp_path / "fe.json"
+    done = subprocess.run([sys.executable, "-m", "benchmarks.fe_scaling", "--quick", "--json",
+                           str(output)], capture_output=True, text=True, cwd=ROOT,
+                          timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(output.read_text())
+    paths = {"direct", "modal", "craig-bampton"}
+    assert {(row["path"], row["n_dof"]) for row in report["rows"]} == {
+        (path, n) for path in paths for n in (150, 600, 2400)}
+    for row in report["rows"]:
+        assert row["check_passed"] is True, (row["path"], row["n_dof"], row["check_error"])
+        assert row["seconds"] > 0 and row["peak_rss_mb"] > 0 and row["n_kept"] >= 9
+    assert {fit["path"] for fit in report["fits"]} == paths
+    assert all(np.isfinite(fit["time_exponent"]) for fit in report["fits"])
+    assert "| path |" in done.stdout

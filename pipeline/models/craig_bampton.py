@@ -98,7 +98,8 @@ def reduce(name: str, labels: tuple[str, ...], matrices: dict[str, scipy.sparse.
     modes: Modes = lowest_modes(csc["M"][inner][:, inner], k_ii, count=count,
                                 below_hz=below_hz, name=f"{name} (fixed interface)",
                                 progress=progress)
-    if modes.eigenvalues[0] <= RIGID_SHARE * stiffness_scale(csc["M"], csc["K"]):
+    if modes.eigenvalues.size and \
+            modes.eigenvalues[0] <= RIGID_SHARE * stiffness_scale(csc["M"], csc["K"]):
         raise SingularMatrixError(
             f"{name}: Craig-Bampton needs boundary DoFs that hold the model statically, and "
             f"with the {b.size} boundary DoFs held the rest still moves freely (a "
