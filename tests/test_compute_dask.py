@@ -119,3 +119,26 @@ def test_the_scheduler_and_its_dashboard_are_logged(dask_scheduler, caplog):
     assert re.search(rf"Dask scheduler {dask_scheduler.address}, 2 workers; dashboard: "
                      r"(http://127\.0\.0\.1:\d+/status|none \(the scheduler serves none)",
                      caplog.text), caplog.text
+
+
+def test_a_sparse_matrix_model_solves_its_lines_on_the_cluster(tmp_path):
+    """The direct path's chunks of lines run on the workers; the FRF is the local one."""
+    from benchmarks.fe_models import plate
+    from pipeline.models.matrix_files import save_matrices
+
+    grid = plate(7, 6)                                  # 252 DoFs: the sparse direct path
+    save_matrices(tmp_path / "plate.npz", {"M": grid.mass, "K": grid.stiffness}, grid.dofs)
+    corner = grid.corner_dofs()[0]
+    (tmp_path / "study.toml").write_text(
+        '[study]\nname = "plate"\n[frequency]\nstart_hz = 20.0\nstop_hz = 400.0\nlines = 64\n'
+        '[[substructures]]\nname = "plate"\nmodel = "matrices"\nmatrices = "plate.npz"\n'
+        'loss_factor = 0.02\n[[substructures]]\nname = "mass"\nmodel = "lumped"\n'
+        'masses = { "900:+Z" = 0.2 }\n[coupling]\n'
+        f'interfaces = [["{corner}", "900:+Z"]]\nmethods = ["lm-fbs"]\n')
+    tables = {}
+    for scheduler in ("local", "local-cluster:2"):
+        out = tmp_path / scheduler.replace(":", "-")
+        assert main(["run", str(tmp_path / "study.toml"), "--out", str(out),
+                     "--scheduler", scheduler]) == 0
+        tables[scheduler] = pd.read_parquet(out / "frf.parquet")
+    pd.testing.assert_frame_equal(tables["local"], tables["local-cluster:2"], check_exact=True)
