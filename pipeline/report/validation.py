@@ -117,9 +117,10 @@ def matrix_model_sentence(name: str, facts: dict) -> str:
         text += f", {facts['modes']} modes up to {facts['highest_mode_hz']:.4g} Hz"
     bound = facts.get("error_bound")
     if bound and bound["relative_to_peak_below_fifth"] is not None:
-        text += (f", residual added: its error is bounded by "
+        text += (f", residual added: its truncation error is bounded by "
                  f"{bound['relative_to_peak_below_fifth']:.2g} of each entry's peak below "
-                 f"{facts['highest_mode_hz'] / 5:.4g} Hz (1/5 of the highest mode)")
+                 f"{facts['highest_mode_hz'] / 5:.4g} Hz (1/5 of the highest mode; a "
+                 "coupled result may amplify it near its resonances)")
     elif bound:
         text += (", residual added; no line lies below 1/5 of the highest kept mode, so no "
                  "error bound holds: keep more modes (modes_below_hz)")
