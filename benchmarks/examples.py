@@ -180,14 +180,12 @@ def _fe_frame(runs: Mapping[str, Run]) -> str:
     summary = runs["main"].summary
     errors = summary["max_relative_error"]
     frame = summary["matrix_models"]["frame"]
-    component, at = worst_component(runs["main"], "lm-fbs")
-    lowest = at == runs["main"].frf().frequency_hz.min()
+    # 3x margin on the decade, and no worst line: the free-free frame's lowest lines are
+    # ill-conditioned, and their round-off differs between machines and BLAS builds
+    lm_fbs, jetmundsen = (error(3 * errors[m]) for m in ("lm-fbs", "jetmundsen"))
     return (f"`grcfbs run data/fe_frame.toml`: the frame's FRF on {frame['responses']} of its "
             f"{frame['dofs']:,} DoFs ({frame['evaluation']} path); against the exact assembly "
-            f"`lm-fbs` {error(errors['lm-fbs'])} and `jetmundsen` {error(errors['jetmundsen'])} "
-            f"(`lm-fbs` worst on {component} at {at:.3g} Hz"
-            + (", the lowest line, where the free-free frame's dynamic stiffness is least "
-               "well conditioned)." if lowest else ")."))
+            f"`lm-fbs` {lm_fbs} and `jetmundsen` {jetmundsen}.")
 
 
 def _layout_check(summary: dict) -> str:
