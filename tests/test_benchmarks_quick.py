@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -67,3 +68,13 @@ def test_quick_fe_scaling_runs_every_path_and_its_checks_pass(tmp_path):
     assert {fit["path"] for fit in report["fits"]} == paths
     assert all(np.isfinite(fit["time_exponent"]) for fit in report["fits"])
     assert "| path |" in done.stdout
+
+
+def test_quick_fe_studies_match_the_independent_solve():
+    done = subprocess.run([sys.executable, "-m", "benchmarks.fe_studies", "--quick"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    rows = [line for line in done.stdout.splitlines() if line.startswith(("| direct", "| modal"))]
+    assert len(rows) == 4  # printed as measured, then in the table
+    errors = [float(e) for e in re.findall(r"Hz: ([0-9.e+-]+) \(", "\n".join(rows))]
+    assert errors and max(errors) < 1e-7, rows
