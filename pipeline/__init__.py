@@ -1,16 +1,20 @@
 """GRCFBS pipeline: couple measured and analytic subsystem FRFs and validate the result.
 
 The public API is small: :class:`FRF`, :func:`couple` (and :func:`couple_chunks`, the
-same coupling streamed by frequency chunks), :func:`decouple` and :class:`Bushing`; studies run from a TOML config with :func:`run_study`
-(:func:`pipeline.study.run_study`) or the ``grcfbs`` command.
+same coupling streamed by frequency chunks), :func:`decouple` and :class:`Bushing`;
+:class:`TimeData` and :func:`estimate_frf` (FRFs from a test's time histories);
+studies run from a TOML config with :func:`run_study` (:func:`pipeline.study.run_study`)
+or the ``grcfbs`` command.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 from pipeline.coupling import Bushing, couple, couple_chunks, decouple
+from pipeline.estimation import estimate_frf
 from pipeline.frf import FRF
 from pipeline.plotting import plot_compare
+from pipeline.timedata import TimeData
 
 
 def __getattr__(name: str) -> Any:
@@ -28,5 +32,5 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0+unknown"
 
-__all__ = ["FRF", "Bushing", "__version__", "couple", "couple_chunks", "decouple", "plot_compare",
-           "run_study"]
+__all__ = ["FRF", "Bushing", "TimeData", "__version__", "couple", "couple_chunks", "decouple",
+           "estimate_frf", "plot_compare", "run_study"]
