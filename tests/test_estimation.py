@@ -147,3 +147,59 @@ def test_bad_requests_are_refused_with_the_fix():
         estimate_frf(data, ["2:+Z"])
     with pytest.raises(DimensionError, match="no zero-padding"):
         estimate_frf(data, ["1:+Z"], nperseg=4096)
+
+
+def hammer_test(hits: int, *, double: int | None = None, clip: int | None = None,
+                noise: float = 0.0) -> tuple[TimeData, tuple[float, float, float]]:
+    """Simulated hits (half-sine pulses of 2 ms) on m x'' + c x' + k x = f, accelerance."""
+    m, c, k = 2.0, 8.0, (2 * np.pi * 60) ** 2 * 2.0
+    fs, samples = 4096.0, 8192
+    t = np.arange(samples) / fs
+    system = scipy.signal.StateSpace([[0, 1], [-k / m, -c / m]], [[0], [1 / m]],
+                                     [[-k / m, -c / m]], [[1 / m]])
+    rng = np.random.default_rng(11)
+    records = []
+    for hit in range(hits):
+        force = np.where((t > 0.01) & (t < 0.012), 100 * np.sin(np.pi * (t - 0.01) / 0.002), 0)
+        if hit == double:
+            force = force + np.where((t > 0.05) & (t < 0.052),
+                                     40 * np.sin(np.pi * (t - 0.05) / 0.002), 0)
+        _, acceleration, _ = scipy.signal.lsim(system, force, t)
+        if hit == clip:
+            acceleration = np.clip(acceleration, -0.5 * np.abs(acceleration).max(),
+                                   0.5 * np.abs(acceleration).max())
+        both = np.stack([force, acceleration])
+        records.append(both + noise * rng.standard_normal(both.shape) * both.std(axis=1,
+                                                                                 keepdims=True))
+    return TimeData(fs, np.array(records), ("1:+Z", "1:+Z"), ("force", "acceleration")), \
+        (m, c, k)
+
+
+def test_an_impact_test_gives_the_frf_at_sigma_plus_j_omega():
+    data, (m, c, k) = hammer_test(4)
+    frf = estimate_frf(data, ["1:+Z"], test="impact")
+    sigma = frf.metadata["exponential_window"]["sigma_per_s"]
+    assert sigma == pytest.approx(-np.log(0.01) / 2.0)
+    s = sigma + 2j * np.pi * frf.frequency
+    exact = s**2 / (k + c * s + m * s**2)
+    band = frf.frequency < 400
+    error = np.abs(frf.values[band, 0, 0] - exact[band]) / np.abs(exact[band]).max()
+    assert error.max() < 1e-2                # sampling and the pulse's band limit
+    assert frf.metadata["rejected_records"] == {}
+    assert frf.metadata["estimation"]["segments"] == 4
+
+
+def test_overloaded_and_double_hit_records_are_left_out_and_named():
+    data, _ = hammer_test(5, double=1, clip=3, noise=1e-4)
+    frf = estimate_frf(data, ["1:+Z"], test="impact")
+    rejected = frf.metadata["rejected_records"]
+    assert set(rejected) == {"1", "3"}
+    assert "double hit" in rejected["1"] and "overload" in rejected["3"]
+    assert frf.metadata["estimation"]["segments"] == 3
+
+
+def test_clean_hits_raise_no_false_alarm():
+    for noise in (0.0, 1e-3, 1e-2):
+        data, _ = hammer_test(6, noise=noise)
+        frf = estimate_frf(data, ["1:+Z"], test="impact")
+        assert frf.metadata["rejected_records"] == {}, (noise, frf.metadata)

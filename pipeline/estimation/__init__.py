@@ -20,6 +20,10 @@ multiple coherence ``(H1 S_ff H1^H)_oo / S_xx,oo`` of each response (the same fo
 every force) with several. The FRF's kind follows the response quantity
 (displacement, velocity, acceleration over force); ``metadata["estimation"]`` holds
 every processing parameter and the number of averages, segments and effective ones.
+An impact test (``test="impact"``, :mod:`pipeline.estimation.impact`) transforms each
+hit whole with force and exponential windows, checks every record for overload and
+double hits, and records the exponential window's ``sigma`` (the FRF is then at
+``sigma + j w``) and the rejected records.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from typing import Literal
 import numpy as np
 
 from pipeline.errors import DimensionError
+from pipeline.estimation.impact import ImpactOptions, impact_spectra
 from pipeline.estimation.spectra import Spectra, cross_spectra
 from pipeline.frf import FRF, frozen
 from pipeline.timedata import KIND_OF_RESPONSE, TimeData
@@ -78,7 +83,9 @@ def _coherence(h1: np.ndarray, s_ff: np.ndarray, s_xx: np.ndarray, s_xf: np.ndar
 def estimate_frf(time: TimeData, excitation: Sequence[str], *,
                  estimator: Estimator = "H1", window: str | tuple = "hann",
                  nperseg: int | None = None, overlap: float = 0.5,
-                 responses: Sequence[str] | None = None) -> FRF:
+                 responses: Sequence[str] | None = None,
+                 test: Literal["random", "impact"] = "random",
+                 impact: ImpactOptions | None = None) -> FRF:
     """Estimate FRFs from time data by Welch averaging.
 
     Parameters
@@ -97,6 +104,12 @@ def estimate_frf(time: TimeData, excitation: Sequence[str], *,
         Share of a segment shared with the next.
     responses : sequence of str, optional
         Response channels (default: every channel that is not a force).
+    test : {"random", "impact"}
+        ``impact``: every record is one hit, transformed whole with the force and
+        exponential windows of ``impact`` and checked (:mod:`pipeline.estimation.impact`);
+        ``window``, ``nperseg`` and ``overlap`` are then not used.
+    impact : ImpactOptions, optional
+        The impact test's windows and checks (default :class:`ImpactOptions`).
 
     Returns
     -------
@@ -122,17 +135,31 @@ def estimate_frf(time: TimeData, excitation: Sequence[str], *,
         raise DimensionError(f"time data {time.name!r}: the responses must be of one quantity "
                              f"(an FRF has one kind), got {sorted(kinds) or 'none'}; choose "
                              "them with responses=")
-    segment = nperseg or default_nperseg(time.n_samples, overlap)
-    spectra = cross_spectra(time.records, time.sample_rate_hz, window=window,
-                            nperseg=segment, overlap=overlap).without_dc()
+    if test == "impact":
+        options = impact or ImpactOptions()
+        spectra, sigma, rejected = impact_spectra(time, forces, options)
+        processing = {"test": "impact", "decay": options.decay,
+                      "force_window_s": options.force_window_s,
+                      "double_hit_share": options.double_hit_share, "reject": options.reject}
+    elif test == "random":
+        segment = nperseg or default_nperseg(time.n_samples, overlap)
+        spectra = cross_spectra(time.records, time.sample_rate_hz, window=window,
+                                nperseg=segment, overlap=overlap)
+        processing = {"test": "random", "nperseg": segment, "overlap": overlap,
+                      "window": window if isinstance(window, str) else list(window)}
+    else:
+        raise DimensionError(f"test must be 'random' or 'impact', got {test!r}")
+    spectra = spectra.without_dc()
     values, condition = _estimate(spectra, forces, outputs, estimator)
     metadata = {"estimation": {
-        "estimator": estimator, "window": window if isinstance(window, str) else list(window),
-        "nperseg": segment, "overlap": overlap, "sample_rate_hz": time.sample_rate_hz,
+        "estimator": estimator, **processing, "sample_rate_hz": time.sample_rate_hz,
         "records": time.n_records, "segments": spectra.segments,
         "effective_averages": spectra.effective_averages,
         "force_condition_max": float(condition.max()),
         "coherence": "ordinary" if len(forces) == 1 else "multiple"}}
+    if test == "impact":
+        metadata["exponential_window"] = {"sigma_per_s": sigma, "decay": options.decay}
+        metadata["rejected_records"] = {str(r): reason for r, reason in rejected.items()}
     s = spectra.matrix
     s_ff, s_xx = s[:, forces][:, :, forces], s[:, outputs][:, :, outputs]
     s_xf = s[:, outputs][:, :, forces]
