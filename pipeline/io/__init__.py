@@ -13,6 +13,8 @@ extension              format                               module
 
 Options are passed on to the format's reader or writer (for example
 ``read_frf("x.csv", units="g/N")`` or ``write_frf(frf, "x.uff", binary=True)``).
+Time histories (UFF 58 time responses, CSV columns) are read by :func:`read_time`
+(:mod:`pipeline.io.time_files`) into a :class:`~pipeline.timedata.TimeData`.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any
 from pipeline.errors import ExportError, IngestError
 from pipeline.frf import FRF
 from pipeline.io import csv, parquet, uff, uff_write
+from pipeline.io.time_files import read_time
 
 UFF_SUFFIXES = (".uff", ".unv", ".ufb")
 CSV_SUFFIXES = (".csv", ".txt")
@@ -101,4 +104,4 @@ def write_frf(frf: FRF, path: str | Path, **options: Any) -> Path:
     return writers[name](frf, path, **options)
 
 
-__all__ = ["SUFFIXES", "file_format", "read_frf", "write_frf"]
+__all__ = ["SUFFIXES", "file_format", "read_frf", "read_time", "write_frf"]

@@ -203,3 +203,31 @@ def frequency_factor(text: str | None) -> float:
     if (unit.length, unit.time, unit.force) != (0, -1, 0):
         raise IngestError(f"abscissa unit {text!r} is not a frequency (expected Hz)")
     return unit.factor
+
+
+@lru_cache(maxsize=256)
+def channel_quantity(text: str) -> tuple[str, float]:
+    """Quantity and SI factor of a time-data channel unit (``"N"``, ``"g"``, ``"mm/s"``).
+
+    Returns
+    -------
+    quantity : {"force", "displacement", "velocity", "acceleration"}
+        From the unit's dimension: force, length, length/time, length/time**2.
+    factor : float
+        Multiply values in this unit by ``factor`` to get N, m, m/s or m/s^2.
+
+    Raises
+    ------
+    IngestError
+        If the string does not parse or is none of these dimensions.
+    """
+    unit = parse_unit(text)
+    quantities = {(0, 0, 1): "force", (1, 0, 0): "displacement", (1, -1, 0): "velocity",
+                  (1, -2, 0): "acceleration"}
+    quantity = quantities.get((unit.length, unit.time, unit.force))
+    if quantity is None:
+        raise IngestError(
+            f"unit {text!r} is not a channel unit: expected force (N, lbf, kN), displacement "
+            "(m, mm, um, in), velocity (m/s, mm/s, in/s) or acceleration (m/s^2, g)"
+        )
+    return quantity, unit.factor
