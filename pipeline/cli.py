@@ -118,6 +118,48 @@ def _synth(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _estimate(args: argparse.Namespace) -> int:
+    from pipeline.estimation import estimate_frf
+    from pipeline.io import read_time, write_frf
+    from pipeline.io.commands import parse_read_options
+
+    time = read_time(args.time_file, **parse_read_options(args.read))
+    frf = estimate_frf(time, args.excitation, estimator=args.estimator, window=args.window,
+                       nperseg=args.nperseg, overlap=args.overlap, test=args.test)
+    write_frf(frf, args.out, overwrite=args.overwrite)
+    facts = frf.metadata["estimation"]
+    rejected = frf.metadata.get("rejected_records") or {}
+    print(f"{args.out}: {args.estimator} {frf.kind}, {len(frf.outputs)} x {len(frf.inputs)}, "
+          f"{frf.frequency.size} lines, {facts['segments']} segments "
+          f"({facts['effective_averages']:.1f} effective averages)"
+          + "".join(f"; record {r} left out: {why}" for r, why in rejected.items()))
+    return EXIT_OK
+
+
+def _add_estimate_command(commands: argparse._SubParsersAction) -> None:
+    from pipeline.estimation import ESTIMATORS
+
+    parser = commands.add_parser(
+        "estimate", help="estimate FRFs (with coherence) from a time-data file (UFF 58 time "
+        "records, CSV) and write them (.uff .ufb .csv .parquet)")
+    parser.add_argument("time_file", help="time-data file to read")
+    _add_read_option(parser)
+    parser.add_argument("--excitation", action="append", required=True, metavar="DOF",
+                        help="a force channel (repeatable: MIMO)")
+    parser.add_argument("--out", required=True, help="FRF file to write")
+    parser.add_argument("--estimator", choices=ESTIMATORS, default="H1",
+                        help="H1 (default), H2 or Hv")
+    parser.add_argument("--test", choices=("random", "impact"), default="random",
+                        help="random (Welch segments, default) or impact (each record a hit)")
+    parser.add_argument("--window", default="hann", help="segment window (default hann)")
+    parser.add_argument("--nperseg", type=int, help="samples per segment (default: 8 "
+                        "segments per record)")
+    parser.add_argument("--overlap", type=float, default=0.5,
+                        help="share of a segment shared with the next (default 0.5)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    parser.set_defaults(handler=_estimate)
+
+
 def _add_read_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--read", action="append", default=[], metavar="KEY=VALUE",
                         help="an option of the file's reader, as in a study's read table "
@@ -167,6 +209,7 @@ def _add_file_commands(commands: argparse._SubParsersAction) -> None:
     synth_parser.add_argument("--overwrite", action="store_true",
                               help="replace existing files")
     synth_parser.set_defaults(handler=_synth)
+    _add_estimate_command(commands)
 
 
 def build_parser() -> argparse.ArgumentParser:

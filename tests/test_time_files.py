@@ -347,3 +347,24 @@ def test_a_csv_time_file_gives_the_frf_of_its_test(tmp_path):
     frf = estimate_frf(time, ["1:+Z"], window="boxcar", nperseg=n, overlap=0.0)
     assert frf.kind == "receptance" and time.quantities == ("force", "displacement")
     np.testing.assert_allclose(frf.values[:-1, 0, 0], 1e-3 * h[1:-1], rtol=1e-9)
+
+
+def test_grcfbs_estimate_writes_the_frf_with_its_coherence(tmp_path, capsys):
+    from pipeline.cli import main
+    from pipeline.estimation import estimate_frf
+    from pipeline.io import read_frf, read_time
+
+    rng = np.random.default_rng(4)
+    force = rng.standard_normal(8192)
+    response = np.convolve(force, [0.5, 0.3, -0.2], mode="same") + 0.05 * rng.standard_normal(8192)
+    rows = "\n".join(f"{i / 1024.0!r},{float(f)!r},{float(x)!r}"
+                     for i, (f, x) in enumerate(zip(force, response)))
+    (tmp_path / "test.csv").write_text(f"time,1:+Z,2:+Z\nunit,N,g\n{rows}\n")
+    out = tmp_path / "H.uff"
+    assert main(["estimate", str(tmp_path / "test.csv"), "--excitation", "1:+Z", "--out",
+                 str(out), "--nperseg", "1024"]) == 0
+    assert "H1 accelerance, 1 x 1, 512 lines, 15 segments" in capsys.readouterr().out
+    written = read_frf(out)
+    expected = estimate_frf(read_time(tmp_path / "test.csv"), ["1:+Z"], nperseg=1024)
+    np.testing.assert_allclose(written.values, expected.values, rtol=1e-12)
+    np.testing.assert_allclose(written.coherence, expected.coherence, rtol=1e-12)
