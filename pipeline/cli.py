@@ -137,7 +137,7 @@ def _estimate(args: argparse.Namespace) -> int:
 
 
 def _add_estimate_command(commands: argparse._SubParsersAction) -> None:
-    from pipeline.estimation import ESTIMATORS
+    from pipeline.timedata import ESTIMATORS, TESTS
 
     parser = commands.add_parser(
         "estimate", help="estimate FRFs (with coherence) from a time-data file (UFF 58 time "
@@ -149,7 +149,7 @@ def _add_estimate_command(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", required=True, help="FRF file to write")
     parser.add_argument("--estimator", choices=ESTIMATORS, default="H1",
                         help="H1 (default), H2 or Hv")
-    parser.add_argument("--test", choices=("random", "impact"), default="random",
+    parser.add_argument("--test", choices=TESTS, default="random",
                         help="random (Welch segments, default) or impact (each record a hit)")
     parser.add_argument("--window", default="hann", help="segment window (default hann)")
     parser.add_argument("--nperseg", type=int, help="samples per segment (default: 8 "

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pipeline import registry
+from pipeline.timedata import ESTIMATORS, TESTS
 from pipeline.config_parse import parse
 from pipeline.errors import ConfigError
 
@@ -28,6 +29,8 @@ ModelName = HalfCarModel | GenericModel
 #: The half-car modules (they need ``[study] parameters``).
 HALF_CAR_MODELS: tuple[str, ...] = typing.get_args(HalfCarModel)
 ReferenceModel = Literal["half-car", "assembled"]
+Estimator = Literal[ESTIMATORS]
+TestKind = Literal[TESTS]
 
 
 def _doc(text: str, default: Any = MISSING) -> Any:
@@ -78,6 +81,22 @@ class VirtualPoints:
 
 
 @dataclass(frozen=True)
+class TimeSource:
+    """``time = {...}``: the FRF estimated from a test's time data (``estimate_frf``)."""
+
+    file: str = _doc("time-data file relative to the config: UFF 58 time records (.uff .unv "
+                     ".ufb) or CSV (.csv .txt)")
+    excitation: tuple[str, ...] = _doc("the force channels (the FRF's inputs)")
+    estimator: Estimator = _doc("H1, H2 or Hv", "H1")
+    test: TestKind = _doc("random (Welch segments) or impact (each record a hit)", "random")
+    window: str = _doc("random test: segment window (scipy.signal.get_window)", "hann")
+    nperseg: int = _doc("random test: samples per segment (0: 8 segments per record)", 0)
+    overlap: float = _doc("random test: share of a segment shared with the next", 0.5)
+    read: dict[str, Any] = _doc("options of the time-data reader (units, delimiter, encoding)",
+                                {})
+
+
+@dataclass(frozen=True)
 class FileSource:
     """The keys that read an FRF file (a substructure's or a measured reference's)."""
 
@@ -86,6 +105,8 @@ class FileSource:
     files: dict[str, tuple[str, str]] = _doc(
         "one-file-per-FRF CSV export: {file = [output, input]}, read by "
         "pipeline.io.csv.read_csv_files", {})
+    time: TimeSource | None = _doc("FRFs estimated from a time-data file (instead of file or "
+                                   "files)", None)
     read: dict[str, Any] = _doc(
         "options of the file's reader, by their own names (read_csv: delimiter, encoding, "
         "skiprows, header, decimal, values, dofs, frequency, units, kind, layout; read_uff: "

@@ -22,8 +22,9 @@ import numpy as np
 from pipeline.config import FileSource, StudyConfig
 from pipeline.config_parse import parse
 from pipeline.errors import PipelineError
+from pipeline.estimation import estimate_frf
 from pipeline.frf import FRF
-from pipeline.io import csv, file_format
+from pipeline.io import csv, file_format, read_time
 from pipeline.io.commands import READERS, option_names, toml_option
 from pipeline.io.common import AXIS_RTOL
 
@@ -112,11 +113,15 @@ def _options(source: FileSource, reader: Callable[..., FRF], where: str, problem
 
 def read_source(source: FileSource, config: StudyConfig, where: str, problems: list[str]
                 ) -> tuple[FRF, tuple[Path, ...]] | None:
-    """Read the FRF a ``file`` or ``files`` entry names, relabelled into study labels.
+    """Read the FRF a ``file`` or ``files`` entry names (or estimate the one a ``time``
+    entry's time data gives), relabelled into study labels.
 
     Returns None when there were problems (appended to ``problems`` with key paths).
     """
     before = len(problems)
+    if source.time is not None:
+        found = _estimated(source, config, f"{where}.time", problems)
+        return None if found is None else _relabelled(source, *found, where, problems)
     if source.files:
         paths = tuple(config.resolve(name) for name in source.files)
         options = _options(source, csv.read_csv, where, problems, exclude=("dofs",))
@@ -141,6 +146,31 @@ def read_source(source: FileSource, config: StudyConfig, where: str, problems: l
     except (PipelineError, TypeError) as err:
         problems.append(f"{key}: {err}")
         return None
+    return _relabelled(source, frf, paths, where, problems)
+
+
+def source_key(source: FileSource) -> str:
+    """The key that names a measured source: ``time``, ``files`` or ``file``."""
+    return "time" if source.time is not None else "files" if source.files else "file"
+
+
+def _estimated(source: FileSource, config: StudyConfig, key: str, problems: list[str]
+               ) -> tuple[FRF, tuple[Path, ...]] | None:
+    """The FRF a ``time`` entry estimates from its time-data file."""
+    spec = source.time
+    path = config.resolve(spec.file)
+    try:
+        frf = estimate_frf(read_time(path, **spec.read), spec.excitation,
+                           estimator=spec.estimator, window=spec.window,
+                           nperseg=spec.nperseg or None, overlap=spec.overlap, test=spec.test)
+    except (PipelineError, TypeError) as err:
+        problems.append(f"{key}: {err}")
+        return None
+    return frf, (path,)
+
+
+def _relabelled(source: FileSource, frf: FRF, paths: tuple[Path, ...], where: str,
+                problems: list[str]) -> tuple[FRF, tuple[Path, ...]] | None:
     labels = sorted(set(frf.outputs + frf.inputs))
     unknown = sorted(set(source.rename) - set(labels))
     if unknown:

@@ -42,7 +42,7 @@ SOURCE_KEYS: Mapping[str, tuple[str, ...]] = {
                  "modes_below_hz", "residual", "responses", "rayleigh", "loss_factor"),
     "modal": ("frequencies_hz", "damping_ratios", "shapes", "modes_file",
               "residual_flexibility", "residual_inertia"),
-    "file": ("file", "files", "read", "kind", "units", "resample", "vpt"),
+    "file": ("file", "files", "time", "read", "kind", "units", "resample", "vpt"),
 }
 _ALWAYS = ("name", "model", "rename", "uncertainty", "remove")
 
@@ -66,9 +66,9 @@ def _default(f: Field) -> object:
 
 def check_keys(substructure: Substructure, where: str, problems: list[str]) -> None:
     """Each key given belongs to the entry's kind of source; exactly one source."""
-    sources = [key for key in ("model", "file", "files") if getattr(substructure, key)]
+    sources = [key for key in ("model", "file", "files", "time") if getattr(substructure, key)]
     if len(sources) != 1:
-        problems.append(f"{where}: give exactly one of model, file and files, got "
+        problems.append(f"{where}: give exactly one of model, file, files and time, got "
                         f"{sources or 'none'}")
         return
     kind = source_kind(substructure)

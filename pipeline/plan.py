@@ -26,7 +26,7 @@ from pipeline.coupling.regularise import solve_interface
 from pipeline.decoupling import check_removal, removed_names, subtracted
 from pipeline.errors import ConfigError, DimensionError, SingularMatrixError
 from pipeline.frf import FRF
-from pipeline.measured import MeasuredSubstructure, measured, read_source
+from pipeline.measured import MeasuredSubstructure, measured, read_source, source_key
 from pipeline.models.assembled import AssembledModel, assemble, retained_labels
 from pipeline.models.half_car import MODULES, HalfCarParameters
 from pipeline.models.matrices import DENSE_MAX_DOFS, MatrixModel
@@ -220,7 +220,7 @@ def _sources(config: StudyConfig, parameters: HalfCarParameters | None, problems
         for i, (frf, paths) in read.items():
             s = config.substructures[i]
             found = measured(s.name, frf, paths, frequency, s.resample,
-                             f"substructures[{i}].{'files' if s.files else 'file'}", problems)
+                             f"substructures[{i}].{source_key(s)}", problems)
             if found is not None and s.vpt is not None:
                 found, consistency[s.name] = to_virtual_points(
                     found, s.vpt, config, f"substructures[{i}].vpt", problems) or (None, ())
@@ -333,9 +333,9 @@ def _reference_problems(section: ReferenceSection) -> list[str]:
 
 
 def _reference_keys(section: ReferenceSection, problems: list[str]) -> None:
-    sources = [key for key in ("model", "file", "files") if getattr(section, key)]
+    sources = [key for key in ("model", "file", "files", "time") if getattr(section, key)]
     if len(sources) != 1:
-        problems.append(f"reference: give exactly one of model, file and files, got "
+        problems.append(f"reference: give exactly one of model, file, files and time, got "
                         f"{sources or 'none'} (or leave [reference] out: then nothing "
                         "validates the coupled results)")
         return
@@ -437,7 +437,7 @@ def _measured_reference(config: StudyConfig, frequency: np.ndarray, problems: li
     if found is None or not frequency.size:
         return None
     reference = measured("measured", *found, frequency, section.resample,
-                         f"reference.{'files' if section.files else 'file'}", problems)
+                         f"reference.{source_key(section)}", problems)
     if reference is not None and section.vpt is not None:
         reference, virtual_points[REFERENCE_VPS] = to_virtual_points(
             reference, section.vpt, config, "reference.vpt", problems) or (None, ())

@@ -20,6 +20,10 @@ from pipeline.errors import DimensionError, UnknownDofError
 #: A channel's physical quantity and its SI unit.
 QUANTITIES: Mapping[str, str] = MappingProxyType(
     {"force": "N", "displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"})
+#: FRF estimators of :func:`pipeline.estimation.estimate_frf` (the config's choices).
+ESTIMATORS: tuple[str, ...] = ("H1", "H2", "Hv")
+#: Kinds of test it estimates from.
+TESTS: tuple[str, ...] = ("random", "impact")
 #: The FRF kind a response quantity gives over force.
 KIND_OF_RESPONSE: Mapping[str, str] = MappingProxyType(
     {"displacement": "receptance", "velocity": "mobility", "acceleration": "accelerance"})

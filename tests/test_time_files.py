@@ -368,3 +368,73 @@ def test_grcfbs_estimate_writes_the_frf_with_its_coherence(tmp_path, capsys):
     expected = estimate_frf(read_time(tmp_path / "test.csv"), ["1:+Z"], nperseg=1024)
     np.testing.assert_allclose(written.values, expected.values, rtol=1e-12)
     np.testing.assert_allclose(written.coherence, expected.coherence, rtol=1e-12)
+
+
+def _shaker_test_csv(path, seed: int = 5) -> None:
+    """A periodic random force through a 1-DoF model (m 2 kg, k 8e4 N/m, c 20 N s/m):
+    force in N and acceleration in m/s^2 at one DoF, 64 periods of 1 s at 512 Hz."""
+    n, periods = 512, 64
+    line = np.arange(n // 2 + 1)
+    omega = 2 * np.pi * line
+    accelerance = -omega**2 / (8e4 - 2.0 * omega**2 + 20j * omega)
+    spectrum = np.exp(1j * np.random.default_rng(seed).uniform(0, 2 * np.pi, (periods, line.size)))
+    spectrum[:, 0] = 0
+    force = np.fft.irfft(spectrum, n).ravel()
+    response = np.fft.irfft(spectrum * accelerance, n).ravel()
+    rows = "\n".join(f"{i / n!r},{float(f)!r},{float(x)!r}"
+                     for i, (f, x) in enumerate(zip(force, response)))
+    path.write_text(f"time,5:+Z,5:+Z\nunit,N,m/s^2\n{rows}\n")
+
+
+def test_a_substructure_from_time_data_couples_as_its_model(tmp_path):
+    """time = {...}: the FRF estimated on the fly, coupled to a mass; the coupled result
+    equals the coupling of the 1-DoF model's exact receptance."""
+    from pipeline.coupling import couple, point_masses
+    from pipeline.models.lumped import LumpedBuilder
+    from pipeline.study import run_study
+
+    _shaker_test_csv(tmp_path / "shaker.csv")
+    (tmp_path / "study.toml").write_text(
+        '[study]\nname = "timed"\n'
+        '[[substructures]]\nname = "rig"\n'
+        'time = { file = "shaker.csv", excitation = ["5:+Z"], window = "boxcar", '
+        'nperseg = 512, overlap = 0.0 }\n'
+        '[[substructures]]\nname = "mass"\nfile = "mass.parquet"\n'
+        '[coupling]\ninterfaces = [["5:+Z", "9:+Z"]]\nmethods = ["lm-fbs"]\n')
+    from pipeline.io import write_frf
+    axis = np.arange(1, 257, dtype=float)
+    write_frf(point_masses(axis, {"9:+Z": 0.5}, name="mass"), tmp_path / "mass.parquet")
+    result = run_study(tmp_path / "study.toml")
+    model = LumpedBuilder(["5:+Z"]).mass("5:+Z", 2.0).spring("5:+Z", None, 8e4) \
+        .damper("5:+Z", None, 20.0).build().frf(axis)
+    exact = couple([model, point_masses(axis, {"9:+Z": 0.5})], [("5:+Z", "9:+Z")])
+    coupled = result.coupled["lm-fbs"]
+    np.testing.assert_allclose(coupled.values[:-1], exact.values[:-1], rtol=1e-8)
+    assert str(tmp_path / "shaker.csv") in {str(p) for p in result.plan.input_files}
+
+
+def test_a_bad_time_entry_names_its_key(tmp_path):
+    from pipeline.config import load_config
+    from pipeline.errors import ConfigError
+    from pipeline.plan import prepare
+
+    _shaker_test_csv(tmp_path / "shaker.csv")
+    (tmp_path / "study.toml").write_text(
+        '[study]\nname = "timed"\n[[substructures]]\nname = "rig"\n'
+        'time = { file = "shaker.csv", excitation = ["7:+Z"] }\n'
+        '[[substructures]]\nname = "other"\nmodel = "lumped"\nmasses = { "9:+Z" = 1.0 }\n'
+        '[coupling]\ninterfaces = [["5:+Z", "9:+Z"]]\nmethods = ["lm-fbs"]\n'
+        '[frequency]\nstart_hz = 1.0\nstop_hz = 100.0\nlines = 100\n')
+    with pytest.raises(ConfigError, match=r"substructures\[0\]\.time: .*no force channel"):
+        prepare(load_config(tmp_path / "study.toml"))
+
+
+def test_a_drive_point_in_uff_is_a_force_and_a_response_of_one_label(tmp_path):
+    force, accel = _signals(2)
+    path = tmp_path / "drive.uff"
+    _write_uff(path, [record for hit in range(2) for record in (
+        _record(force[hit], 5, 3, "N", 13), _record(accel[hit], 5, 3, "g", 12))])
+    data = read_time(path)
+    assert data.channels == ("5:+Z", "5:+Z") and data.quantities == ("force", "acceleration")
+    assert data.metadata["units"] == {"5:+Z (force)": "N", "5:+Z": "g"}
+    np.testing.assert_allclose(data.records[:, 1], accel * G0, rtol=1e-6)

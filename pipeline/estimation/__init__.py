@@ -37,11 +37,9 @@ from pipeline.errors import DimensionError
 from pipeline.estimation.impact import ImpactOptions, impact_spectra
 from pipeline.estimation.spectra import Spectra, cross_spectra
 from pipeline.frf import FRF, frozen
-from pipeline.timedata import KIND_OF_RESPONSE, TimeData
+from pipeline.timedata import ESTIMATORS, KIND_OF_RESPONSE, TESTS, TimeData
 
-Estimator = Literal["H1", "H2", "Hv"]
-#: The estimators :func:`estimate_frf` knows.
-ESTIMATORS: tuple[str, ...] = ("H1", "H2", "Hv")
+Estimator = Literal[ESTIMATORS]
 #: Segments the default ``nperseg`` aims at (with 50 % overlap) in each record.
 DEFAULT_SEGMENTS = 8
 
@@ -84,7 +82,7 @@ def estimate_frf(time: TimeData, excitation: Sequence[str], *,
                  estimator: Estimator = "H1", window: str | tuple = "hann",
                  nperseg: int | None = None, overlap: float = 0.5,
                  responses: Sequence[str] | None = None,
-                 test: Literal["random", "impact"] = "random",
+                 test: Literal[TESTS] = "random",
                  impact: ImpactOptions | None = None) -> FRF:
     """Estimate FRFs from time data by Welch averaging.
 
@@ -148,7 +146,7 @@ def estimate_frf(time: TimeData, excitation: Sequence[str], *,
         processing = {"test": "random", "nperseg": segment, "overlap": overlap,
                       "window": window if isinstance(window, str) else list(window)}
     else:
-        raise DimensionError(f"test must be 'random' or 'impact', got {test!r}")
+        raise DimensionError(f"test must be one of {list(TESTS)}, got {test!r}")
     spectra = spectra.without_dc()
     values, condition = _estimate(spectra, forces, outputs, estimator)
     metadata = {"estimation": {

@@ -26,8 +26,11 @@ from pipeline.io.units import channel_quantity
 from pipeline.timedata import TimeData
 
 
-def _csv_frame(source: Path, encoding: str, delimiter: str) -> tuple[pd.DataFrame, int]:
-    """The table (all cells as text) and the file line number of its header."""
+def _csv_frame(source: Path, encoding: str, delimiter: str
+               ) -> tuple[pd.DataFrame, int, dict[str, str]]:
+    """The table (all cells as text), the file line number of its header and each
+    column's header as written (pandas renames a repeated one, ``"5:+Z.1"``: a drive
+    point's force and response share a label)."""
     lines = _text(source, encoding).splitlines(keepends=True)
     skipped = 0
     while skipped < len(lines) and lines[skipped].lstrip().startswith("#"):
@@ -42,8 +45,30 @@ def _csv_frame(source: Path, encoding: str, delimiter: str) -> tuple[pd.DataFram
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as err:
         raise IngestError(f"{source}: pandas cannot parse it as CSV ({err}); check "
                           "delimiter=") from err
+    written = pd.read_csv(io.StringIO(body), sep=delimiter, header=None, nrows=1, dtype=str,
+                          keep_default_na=False, skipinitialspace=True).iloc[0]
     frame.columns = [str(column).strip() for column in frame.columns]
-    return frame, skipped + 1
+    return frame, skipped + 1, dict(zip(frame.columns, (str(c).strip() for c in written)))
+
+
+def _channel_keys(source: Path, labels: Sequence[str], quantities: Sequence[str]) -> list[str]:
+    """Each channel's metadata key: its label, ``"<label> (force)"`` for a drive point's
+    force (a label given to a force and to a response).
+
+    Raises
+    ------
+    IngestError
+        A label given to two forces or to two responses.
+    """
+    kinds = [(label, quantity == "force") for label, quantity in zip(labels, quantities)]
+    twice = sorted({label for label, force in kinds if kinds.count((label, force)) > 1})
+    if twice:
+        raise IngestError(f"{source}: channel(s) {twice} appear twice as forces or twice as "
+                          "responses; expected one column per channel (a drive point's force "
+                          "and response may share a label)")
+    shared = {label for label in labels if labels.count(label) > 1}
+    return [f"{label} (force)" if label in shared and force else label
+            for label, force in kinds]
 
 
 def _csv_numbers(frame: pd.DataFrame, column: str, source: Path, first_line: int) -> np.ndarray:
@@ -170,7 +195,7 @@ def read_time_csv(path: str | Path, *, units: Units = None, delimiter: str = ","
         that is not constant, records of unequal length.
     """
     source = Path(path)
-    frame, header_line = _csv_frame(source, encoding, delimiter)
+    frame, header_line, written = _csv_frame(source, encoding, delimiter)
     columns = list(frame.columns)
     time_column = next((c for c in columns if c.lower() in TIME_COLUMNS), None)
     if time_column is None:
@@ -181,11 +206,8 @@ def read_time_csv(path: str | Path, *, units: Units = None, delimiter: str = ","
     if not names:
         raise IngestError(f"{source}: no channel columns beside {time_column!r}; expected one "
                           "column per channel named by its DoF ('1:+Z')")
-    dofs = [_csv_channel(source, column) for column in names]
+    dofs = [_csv_channel(source, written[column]) for column in names]
     labels = [str(dof.positive) for dof in dofs]
-    if len(set(labels)) != len(labels):
-        raise IngestError(f"{source}: columns {names} name a channel twice (as {labels}); "
-                          "expected one column per channel")
     row = None
     if len(frame) and str(frame.iloc[0, 0]).strip().lower() in UNIT_ROW:
         row = [str(frame[column].iloc[0]) for column in names]
@@ -209,13 +231,14 @@ def read_time_csv(path: str | Path, *, units: Units = None, delimiter: str = ","
     if off:
         raise IngestError(f"{source}: record(s) {off} have another time step than record "
                           f"{ids[0]} ({steps[0]:.9g} s); expected one sample rate for all")
+    keys = _channel_keys(source, labels, [quantity for quantity, _ in described])
     values = np.stack([_csv_numbers(frame, column, source, first_line) * (dof.sign * factor)
                        for column, dof, (_, factor) in zip(names, dofs, described)])
     metadata = {
         "source": str(source), "format": "csv",
-        "units": dict(zip(labels, unit_texts)),
-        "units_source": {label: units_source for label in labels},
-        "si_factor": {label: factor for label, (_, factor) in zip(labels, described)},
+        "units": dict(zip(keys, unit_texts)),
+        "units_source": {key: units_source for key in keys},
+        "si_factor": {key: factor for key, (_, factor) in zip(keys, described)},
         "flipped": [str(dof) for dof in dofs if dof.sign < 0],
         "record_ids": ids, "start_s": [float(time[r[0]]) for r in rows],
     }

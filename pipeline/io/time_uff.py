@@ -225,10 +225,21 @@ def _uff_records(source: Path, units: Units) -> tuple[list[_Record], list[str]]:
 
 
 def _uff_channels(source: Path, records: list[_Record]) -> dict[str, list[_Record]]:
-    """Records per channel (hits in file order), checked to form full, equal records."""
+    """Records per channel (hits in file order), checked to form full, equal records.
+
+    A channel's key is its label, ``"<label> (force)"`` for a drive point's force (a
+    label with force and response records).
+    """
+    kinds = {(r.label, r.quantity == "force") for r in records}
+    shared = {label for label, force in kinds if force and (label, False) in kinds}
+
+    def key(record: _Record) -> str:
+        force = record.quantity == "force" and record.label in shared
+        return f"{record.label} (force)" if force else record.label
+
     channels: dict[str, list[_Record]] = {}
     for record in records:
-        channels.setdefault(record.label, []).append(record)
+        channels.setdefault(key(record), []).append(record)
     counts = {label: len(hits) for label, hits in channels.items()}
     if len(set(counts.values())) > 1:
         most = max(counts.values())
@@ -248,9 +259,9 @@ def _uff_channels(source: Path, records: list[_Record]) -> dict[str, list[_Recor
           for r in records if abs(r.step - first.step) > 2 * _HEADER_RTOL * first.step]),
         ("a channel changes quantity between records; expected one quantity per channel: "
          "check the records' units",
-         [f"record {r.index} ({r.label}): {r.quantity}, expected {channels[r.label][0].quantity} "
-          f"as record {channels[r.label][0].index}"
-          for r in records if r.quantity != channels[r.label][0].quantity]),
+         [f"record {r.index} ({r.label}): {r.quantity}, expected {channels[key(r)][0].quantity} "
+          f"as record {channels[key(r)][0].index}"
+          for r in records if r.quantity != channels[key(r)][0].quantity]),
     ]
     for what, problems in checks:
         if problems:
@@ -300,12 +311,12 @@ def read_time_uff(path: str | Path, *, units: Units = None, name: str | None = N
     firsts = [records_[0] for records_ in channels.values()]
     metadata = {
         "source": str(source), "format": "uff58b" if records[0].binary else "uff58",
-        "units": {r.label: r.unit for r in firsts},
-        "units_source": {r.label: r.units_source for r in firsts},
-        "si_factor": {r.label: r.factor for r in firsts},
+        "units": {k: r.unit for k, r in zip(labels, firsts)},
+        "units_source": {k: r.units_source for k, r in zip(labels, firsts)},
+        "si_factor": {k: r.factor for k, r in zip(labels, firsts)},
         "flipped": [r.written for r in firsts if r.sign < 0],
         "uff_records": [[r.index for r in hit] for hit in hits],
         "start_s": [[r.start for r in hit] for hit in hits],
     }
-    return TimeData(_rate(records[0].step, _HEADER_RTOL), data, tuple(labels),
+    return TimeData(_rate(records[0].step, _HEADER_RTOL), data, tuple(r.label for r in firsts),
                     tuple(r.quantity for r in firsts), name or source.stem, metadata)
