@@ -438,3 +438,32 @@ def test_a_drive_point_in_uff_is_a_force_and_a_response_of_one_label(tmp_path):
     assert data.channels == ("5:+Z", "5:+Z") and data.quantities == ("force", "acceleration")
     assert data.metadata["units"] == {"5:+Z (force)": "N", "5:+Z": "g"}
     np.testing.assert_allclose(data.records[:, 1], accel * G0, rtol=1e-6)
+
+
+def test_a_time_data_substructure_gives_its_averages_to_the_uncertainty(tmp_path):
+    """uncertainty = { source = "coherence" } without averages: the estimate's own."""
+    from pipeline.config import load_config
+    from pipeline.coupling import point_masses
+    from pipeline.io import write_frf
+    from pipeline.plan import prepare
+
+    _shaker_test_csv(tmp_path / "shaker.csv")
+    rng = np.random.default_rng(1)
+    text = (tmp_path / "shaker.csv").read_text().splitlines()
+    noisy = text[:2] + [f"{t},{f},{float(x) + 0.05 * rng.standard_normal()!r}"
+                        for t, f, x in (line.split(",") for line in text[2:])]
+    (tmp_path / "shaker.csv").write_text("\n".join(noisy) + "\n")
+    write_frf(point_masses(np.arange(1, 257, dtype=float), {"9:+Z": 0.5}, name="mass"),
+              tmp_path / "mass.parquet")
+    study = ('[study]\nname = "timed"\n[[substructures]]\nname = "rig"\n'
+             'time = { file = "shaker.csv", excitation = ["5:+Z"], nperseg = 512 }\n'
+             'uncertainty = { source = "coherence"AVERAGES }\n'
+             '[[substructures]]\nname = "mass"\nfile = "mass.parquet"\n'
+             '[coupling]\ninterfaces = [["5:+Z", "9:+Z"]]\nmethods = ["lm-fbs"]\n')
+    std = {}
+    for averages in ("", ", averages = 127, overlap = 0.5"):
+        (tmp_path / "study.toml").write_text(study.replace("AVERAGES", averages))
+        plan = prepare(load_config(tmp_path / "study.toml"))
+        std[averages] = plan.uncertainty.estimates[0].uncertainty.std
+    assert plan.substructures[0].receptance.metadata["estimation"]["segments"] == 127
+    np.testing.assert_array_equal(std[""], std[", averages = 127, overlap = 0.5"])

@@ -49,16 +49,16 @@ class Spectra:
 
 
 def effective_averages(window: np.ndarray, step: int, segments: int) -> float:
-    """Welch's equivalent number of independent averages of overlapped segments."""
-    energy = float(np.sum(window**2))
-    total = 0.0
-    for lag in range(1, segments):
-        shift = lag * step
-        if shift >= window.size:
-            break
-        rho = float(np.sum(window[:-shift] * window[shift:])) / energy
-        total += (1 - lag / segments) * rho**2
-    return segments / (1 + 2 * total)
+    """Welch's equivalent number of independent averages of overlapped segments.
+
+    ``n / (1 + 2 sum_{k=1}^{n-1} (1 - k/n) c_k^2)``, ``c_k = sum w(t) w(t + k step) /
+    sum w^2`` (zero once segments no longer overlap).
+    """
+    size = window.size
+    lags = np.arange(1, min(segments, -(-size // step)))
+    c = np.array([np.dot(window[k * step:], window[:size - k * step]) for k in lags]) / \
+        np.dot(window, window)
+    return segments / (1.0 + 2.0 * np.sum((1.0 - lags / segments) * c**2))
 
 
 def cross_spectra(records: np.ndarray, sample_rate_hz: float, *, window: str | tuple = "hann",

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from pipeline.estimation.spectra import effective_averages as welch_averages
 from pipeline.errors import DimensionError, UnknownDofError
 from pipeline.frf import FRF
 
@@ -155,11 +156,8 @@ def effective_averages(averages: int, overlap: float = 0.0, window: str = "hann"
     if averages < 2 or not 0.0 <= overlap < 1.0:
         raise DimensionError(f"effective_averages: need averages >= 2 and 0 <= overlap < 1, "
                              f"got averages={averages}, overlap={overlap}")
-    w = scipy.signal.get_window(window, segment)
-    hop = segment - int(round(overlap * segment))
-    lags = np.arange(1, min(averages, -(-segment // hop)))
-    c = np.array([np.dot(w[k * hop:], w[:segment - k * hop]) for k in lags]) / np.dot(w, w)
-    return averages / (1.0 + 2.0 * np.sum((1.0 - lags / averages) * c**2))
+    taper = scipy.signal.get_window(window, segment)
+    return welch_averages(taper, segment - int(round(overlap * segment)), averages)
 
 
 def from_coherence(frf: FRF, averages: int, *, overlap: float = 0.0, window: str = "hann",

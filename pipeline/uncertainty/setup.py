@@ -212,13 +212,17 @@ def _estimate(substructure: Substructure, model: object, config: StudyConfig,
         return _repeats(substructure, model, config, where, problems)
     if given.source == "std":
         return _given_std(substructure, model, where, problems)
-    if given.averages is None:
+    averages, overlap, window = given.averages, given.overlap, given.window
+    estimation = model.receptance.metadata.get("estimation")
+    if averages is None and estimation is not None:  # estimated from time data here
+        averages, overlap = estimation["segments"], estimation.get("overlap", 0.0)
+        window = estimation.get("window", "boxcar")
+    if averages is None:
         problems.append(f"{where}.averages: missing; source 'coherence' needs the number of "
                         "Welch averages of the measurement (the files do not carry it)")
         return None
     try:
-        return from_coherence(model.receptance, given.averages, overlap=given.overlap,
-                              window=given.window)
+        return from_coherence(model.receptance, averages, overlap=overlap, window=window)
     except (PipelineError, ValueError) as err:
         problems.append(f"{where}: {model.source.name}: {err}")
         return None
