@@ -76,9 +76,27 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _inspect_time(args: argparse.Namespace) -> int:
+    from pipeline.io import read_time
+    from pipeline.io.commands import parse_read_options
+
+    for path in args.files:
+        time = read_time(path, **parse_read_options(args.read))
+        units = list(time.metadata.get("units", {}).values())
+        print(f"{path}: {time.n_records} record(s) of {time.n_samples} samples at "
+              f"{time.sample_rate_hz:g} Hz ({time.n_samples / time.sample_rate_hz:g} s)")
+        for i, (label, quantity) in enumerate(zip(time.channels, time.quantities)):
+            peak = float(abs(time.records[:, i]).max())
+            unit = f", written in {units[i]}" if i < len(units) else ""
+            print(f"  {label:>10}  {quantity:<12} peak {peak:.4g} (SI){unit}")
+    return EXIT_OK
+
+
 def _inspect(args: argparse.Namespace) -> int:
     from pipeline.io.commands import inspect_files, parse_read_options
 
+    if args.time:
+        return _inspect_time(args)
     table, messages = inspect_files(args.files, **parse_read_options(args.read))
     shown = table if len(args.files) > 1 else table.drop(columns="file")
     if not shown.empty:  # a file refused before any record was read has no rows
@@ -172,6 +190,9 @@ def _add_file_commands(commands: argparse._SubParsersAction) -> None:
     inspect_parser = commands.add_parser(
         "inspect", help="list the records of FRF files (UFF, CSV, Parquet) and their problems")
     inspect_parser.add_argument("files", nargs="+", help="files to inspect")
+    inspect_parser.add_argument("--time", action="store_true",
+                                help="the files hold time data (UFF 58 time records, CSV): "
+                                "list their channels, quantities and records")
     _add_read_option(inspect_parser)
     inspect_parser.set_defaults(handler=_inspect)
     convert_parser = commands.add_parser(

@@ -467,3 +467,13 @@ def test_a_time_data_substructure_gives_its_averages_to_the_uncertainty(tmp_path
         std[averages] = plan.uncertainty.estimates[0].uncertainty.std
     assert plan.substructures[0].receptance.metadata["estimation"]["segments"] == 127
     np.testing.assert_array_equal(std[""], std[", averages = 127, overlap = 0.5"])
+
+
+def test_grcfbs_inspect_lists_a_time_files_channels(tmp_path, capsys):
+    from pipeline.cli import main
+
+    _shaker_test_csv(tmp_path / "shaker.csv")
+    assert main(["inspect", "--time", str(tmp_path / "shaker.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "1 record(s) of 32768 samples at 512 Hz (64 s)" in out
+    assert "5:+Z  force" in out and "5:+Z  acceleration" in out and "written in N" in out
