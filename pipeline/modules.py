@@ -27,6 +27,7 @@ from pipeline.resources import data_path
 from pipeline.models.modal import ModalModel, read_modes_csv
 
 Module = LumpedModel | MatrixModel | ModalModel
+Matrix = np.ndarray | scipy.sparse.csr_array
 #: ``evaluation = "auto"``: the largest matrix model solved by the direct path.
 AUTO_DIRECT_MAX_DOFS = 20_000
 #: ``evaluation = "auto"`` (or "modal" without modes): keep the modes below this
@@ -104,15 +105,22 @@ def _damping_problems(s: Substructure, where: str, problems: list[str]) -> None:
         problems.append(f"{where}.loss_factor: must be >= 0, got {s.loss_factor}")
 
 
-def _damped(model: LumpedModel, s: Substructure, where: str, problems: list[str]
-            ) -> LumpedModel:
-    """Rayleigh (``C += alpha M + beta K``) and structural (``j eta K``) damping."""
-    _damping_problems(s, where, problems)
-    damping = model.damping
+def _with_damping(s: Substructure, mass: Matrix, damping: Matrix, stiffness: Matrix,
+                  structural: Matrix | None) -> tuple[Matrix, Matrix | None]:
+    """Viscous and structural damping with the entry's Rayleigh (``C += alpha M + beta
+    K``) and loss factor (``D = eta K``), for dense and sparse matrices alike."""
     if s.rayleigh is not None:
         alpha, beta = s.rayleigh
-        damping = damping + alpha * model.mass + beta * model.stiffness
-    structural = s.loss_factor * model.stiffness if s.loss_factor else model.structural
+        damping = damping + alpha * mass + beta * stiffness
+    return damping, s.loss_factor * stiffness if s.loss_factor else structural
+
+
+def _damped(model: LumpedModel, s: Substructure, where: str, problems: list[str]
+            ) -> LumpedModel:
+    """The lumped model with the entry's Rayleigh and structural damping."""
+    _damping_problems(s, where, problems)
+    damping, structural = _with_damping(s, model.mass, model.damping, model.stiffness,
+                                        model.structural)
     return LumpedModel(model.dofs, model.mass, damping, model.stiffness, name=model.name,
                        structural=structural)
 
@@ -258,10 +266,8 @@ def build_matrices(s: Substructure, config: StudyConfig, where: str, problems: l
     if evaluation is None or len(problems) > before:
         return None
     mass, stiffness = matrices["M"], matrices["K"]
-    damping = matrices.get("C", scipy.sparse.csr_array((n, n)))
-    if s.rayleigh is not None:
-        damping = damping + s.rayleigh[0] * mass + s.rayleigh[1] * stiffness
-    structural = s.loss_factor * stiffness if s.loss_factor else matrices.get("D")
+    damping, structural = _with_damping(s, mass, matrices.get("C", scipy.sparse.csr_array(
+        (n, n))), stiffness, matrices.get("D"))
     return MatrixModel(s.name, dofs, mass, scipy.sparse.csr_array(damping), stiffness,
                        structural, evaluation, responses or None)
 

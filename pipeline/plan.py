@@ -326,19 +326,14 @@ def default_components(config: StudyConfig, built: list[Source], dofs: tuple[str
 
 
 def _reference_problems(section: ReferenceSection) -> list[str]:
-    """The problems of ``[reference]``'s keys."""
+    """The problems of ``[reference]``'s keys: one source, and keys of that source only."""
     problems: list[str] = []
-    _reference_keys(section, problems)
-    return problems
-
-
-def _reference_keys(section: ReferenceSection, problems: list[str]) -> None:
     sources = [key for key in ("model", "file", "files", "time") if getattr(section, key)]
     if len(sources) != 1:
         problems.append(f"reference: give exactly one of model, file, files and time, got "
                         f"{sources or 'none'} (or leave [reference] out: then nothing "
                         "validates the coupled results)")
-        return
+        return problems
     file_keys = {f.name for f in dataclasses.fields(FileSource)}
     if section.model is not None:
         for key in sorted(file_keys - {"file", "files"}):
@@ -350,6 +345,7 @@ def _reference_keys(section: ReferenceSection, problems: list[str]) -> None:
             if getattr(section, key) != getattr(ReferenceSection(), key):
                 problems.append(f"reference.{key}: applies to reference.model (an analytic "
                                 "reference), not to a measured file; remove it")
+    return problems
 
 
 def _assembled(config: StudyConfig, built: list[Source], dofs: tuple[str, ...],
@@ -542,11 +538,11 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
             problems.append(f"reference.rename: the measured assembly's DoFs {unknown} are "
                             f"not DoFs of the coupled result {list(dofs)}; map them with "
                             "reference.rename")
-    problems += [memory for i, m in enumerate(built) if isinstance(m, MatrixModel)
-                 and (memory := memory_problem(m, frequency.size, f"substructures[{i}]"))]
-    if truth is not None and truth.sparse:
-        problems += [memory for memory in [memory_problem(truth.model, frequency.size,
-                                                          "reference")] if memory]
+    sized = [(f"substructures[{i}]", m) for i, m in enumerate(built)
+             if isinstance(m, MatrixModel)]
+    sized += [("reference", truth.model)] if truth is not None and truth.sparse else []
+    problems += [problem for where, model in sized
+                 if (problem := memory_problem(model, frequency.size, where))]
     components = config.report.components or default_components(config, built, dofs)
     _check_components(components, coupled_sides(dofs, built), bool(config.report.components),
                       problems)

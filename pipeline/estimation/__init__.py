@@ -35,7 +35,7 @@ import numpy as np
 
 from pipeline.errors import DimensionError
 from pipeline.estimation.impact import ImpactOptions, impact_spectra
-from pipeline.estimation.spectra import Spectra, cross_spectra
+from pipeline.estimation.spectra import cross_spectra
 from pipeline.frf import FRF, frozen
 from pipeline.timedata import ESTIMATORS, KIND_OF_RESPONSE, TESTS, TimeData
 
@@ -69,11 +69,14 @@ def _hv(matrix: np.ndarray, forces: list[int], responses: list[int]) -> np.ndarr
     return values
 
 
-def _coherence(h1: np.ndarray, s_ff: np.ndarray, s_xx: np.ndarray, s_xf: np.ndarray
-               ) -> np.ndarray:
+def _coherence(s_ff: np.ndarray, s_xx: np.ndarray, s_xf: np.ndarray,
+               h1: np.ndarray | None = None) -> np.ndarray:
+    """Ordinary coherence with one force, else each response's multiple coherence
+    (``h1``: the H1 estimate where it is already computed)."""
     auto_x = np.einsum("foo->fo", s_xx).real
     if s_ff.shape[1] == 1:
         return np.abs(s_xf) ** 2 / (auto_x[:, :, None] * s_ff[:, :, 0].real[:, None, :])
+    h1 = _h1(s_xf, s_ff) if h1 is None else h1
     explained = np.einsum("foi,fij,foj->fo", h1, s_ff, h1.conj()).real
     return np.repeat((explained / auto_x)[:, :, None], s_ff.shape[1], axis=2)
 
@@ -148,7 +151,11 @@ def estimate_frf(time: TimeData, excitation: Sequence[str], *,
     else:
         raise DimensionError(f"test must be one of {list(TESTS)}, got {test!r}")
     spectra = spectra.without_dc()
-    values, condition = _estimate(spectra, forces, outputs, estimator)
+    s = spectra.matrix
+    s_ff, s_xx = s[:, forces][:, :, forces], s[:, outputs][:, :, outputs]
+    s_xf, s_fx = s[:, outputs][:, :, forces], s[:, forces][:, :, outputs]
+    values = _estimate(s, forces, outputs, estimator, (s_ff, s_xx, s_xf, s_fx))
+    condition = np.linalg.cond(s_ff) if len(forces) > 1 else np.ones(s.shape[0])
     metadata = {"estimation": {
         "estimator": estimator, **processing, "sample_rate_hz": time.sample_rate_hz,
         "records": time.n_records, "segments": spectra.segments,
@@ -158,29 +165,24 @@ def estimate_frf(time: TimeData, excitation: Sequence[str], *,
     if test == "impact":
         metadata["exponential_window"] = {"sigma_per_s": sigma, "decay": options.decay}
         metadata["rejected_records"] = {str(r): reason for r, reason in rejected.items()}
-    s = spectra.matrix
-    s_ff, s_xx = s[:, forces][:, :, forces], s[:, outputs][:, :, outputs]
-    s_xf = s[:, outputs][:, :, forces]
-    coherence = _coherence(_h1(s_xf, s_ff), s_ff, s_xx, s_xf)
+    coherence = _coherence(s_ff, s_xx, s_xf, values if estimator == "H1" else None)
     return FRF(spectra.frequency, frozen(values), tuple(responses), tuple(excitation),
                kind=KIND_OF_RESPONSE[kinds.pop()], name=time.name,
                coherence=np.clip(coherence, 0.0, 1.0), metadata=metadata)
 
 
-def _estimate(spectra: Spectra, forces: list[int], outputs: list[int], estimator: str
-              ) -> tuple[np.ndarray, np.ndarray]:
-    """The estimator's values (n_freq, n_out, n_in) and the condition of ``S_ff``."""
-    s = spectra.matrix
-    s_ff = s[:, forces][:, :, forces]
-    condition = np.linalg.cond(s_ff) if len(forces) > 1 else np.ones(s.shape[0])
+def _estimate(s: np.ndarray, forces: list[int], outputs: list[int], estimator: str,
+              blocks: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The estimator's values (n_freq, n_out, n_in) from the spectral matrix ``s`` and
+    its blocks ``(S_ff, S_xx, S_xf, S_fx)``."""
+    s_ff, s_xx, s_xf, s_fx = blocks
     if estimator == "H1":
-        return _h1(s[:, outputs][:, :, forces], s_ff), condition
+        return _h1(s_xf, s_ff)
     if estimator == "Hv":
-        return _hv(s, forces, outputs), condition
+        return _hv(s, forces, outputs)
     if len(forces) == 1:
-        return s[:, outputs, outputs][:, :, None] / s[:, forces[0], outputs][:, :, None], \
-            condition
+        return np.einsum("foo->fo", s_xx)[:, :, None] / s_fx[:, 0, :, None]
     if len(outputs) != len(forces):
         raise DimensionError(f"MIMO H2 needs as many responses as forces ({len(forces)}), got "
                              f"{len(outputs)}; give responses= or use H1 or Hv")
-    return _h2(s[:, outputs][:, :, outputs], s[:, forces][:, :, outputs]), condition
+    return _h2(s_xx, s_fx)

@@ -23,14 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.dofs import Dof, from_uff, parse_entity_name
+from pipeline.dofs import Dof
 from pipeline.errors import DofLabelError, IngestError
 from pipeline.io.common import refuse, warn
 from pipeline.io.time_common import (QUANTITY_BY_DATA_TYPE, TIME_FUNCTION, Units, _HEADER_RTOL,
                                      _REAL_DATA, _TIME_DATA_TYPES, _check_unit_keys,
                                      _option_unit, _rate)
 from pipeline.io.uff import _raw_bytes, _read_sets, _unit_systems
-from pipeline.io.uff_records import DATA_TYPES, FUNCTION_TYPES, UnitSystem
+from pipeline.io.uff_records import DATA_TYPES, FUNCTION_TYPES, UnitSystem, record_dof
 from pipeline.io.units import channel_quantity, is_empty_unit, parse_unit
 from pipeline.timedata import TimeData
 
@@ -56,13 +56,11 @@ class _Record:
 def _uff_dof(dset: Mapping[str, Any], where: str, problems: list[str]) -> Dof | None:
     node, code = int(dset["rsp_node"]), int(dset["rsp_dir"])
     name = str(dset.get("rsp_ent_name", "")).strip()
-    if node > 0 and code != 0:
-        try:
-            return from_uff(node, code)
-        except DofLabelError as err:
-            problems.append(f"{where}: response: {err}")
-            return None
-    dof = parse_entity_name(name) if node == 0 and code == 0 else None
+    try:
+        dof = record_dof(node, code, name)
+    except DofLabelError as err:
+        problems.append(f"{where}: response: {err}")
+        return None
     if dof is None:
         problems.append(f"{where}: response has no DoF: node {node}, direction {code}, entity "
                         f"name {name!r}; expected a node >= 1 with direction +-1..+-6 (X Y Z "

@@ -163,17 +163,31 @@ class Context:
 
 
 
+def record_dof(node: int, code: int, name: str) -> Dof | None:
+    """The DoF a record side names: its node and direction code, else (both 0) its
+    entity name; None when neither names one.
+
+    Raises
+    ------
+    DofLabelError
+        A node with a direction code that is no UFF direction.
+    """
+    if node > 0 and code != 0:
+        return from_uff(node, code)
+    return parse_entity_name(name) if node == 0 and code == 0 else None
+
+
 def _side_dof(dset: Mapping[str, Any], side: str, ctx: Context, log: Log) -> Dof | None:
     what = "response" if side == "rsp" else "reference"
     node, code = int(dset[f"{side}_node"]), int(dset[f"{side}_dir"])
     name = ctx.text(dset[f"{side}_ent_name"])
-    if node > 0 and code != 0:
-        try:
-            return from_uff(node, code)
-        except DofLabelError as err:
-            log.problem(f"{what}: {err}")
-            return None
-    dof = parse_entity_name(name) if node == 0 and code == 0 else None
+    try:
+        dof = record_dof(node, code, name)
+    except DofLabelError as err:
+        log.problem(f"{what}: {err}")
+        return None
+    if dof is not None and node > 0:
+        return dof
     if dof is not None:
         log.note("DoFs taken from entity names (node and direction fields are 0)",
                  f"{what} {name!r} -> {dof}")

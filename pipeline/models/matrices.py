@@ -43,8 +43,6 @@ if TYPE_CHECKING:
 
 Sparse = scipy.sparse.csr_array
 EvaluationName = Literal["direct", "modal", "craig-bampton"]
-#: The evaluation paths of a matrix model.
-EVALUATIONS: tuple[str, ...] = ("direct", "modal", "craig-bampton")
 #: Largest model the direct path solves densely (all lines batched, LAPACK).
 DENSE_MAX_DOFS = 200
 #: Bytes of one batch of dense dynamic stiffness matrices on the dense direct path.
@@ -227,9 +225,8 @@ class MatrixModel:
     def _craig_bampton(self, frequency: np.ndarray, progress: bool) -> np.ndarray:
         cb = self.reduced(progress=progress)
         small = cb.matrices
-        zeros = np.zeros_like(small["K"])
-        model = LumpedModel(cb.dofs, small["M"], small.get("C", zeros), small["K"],
-                            name=self.name, structural=small.get("D"))
+        model = LumpedModel(cb.dofs, small["M"], small["C"], small["K"], name=self.name,
+                            structural=small.get("D"))
         n_b = len(cb.boundary)
         values = model.frf(frequency).values[:, :n_b, :n_b]
         self.details.update(modes=int(cb.fixed_interface_hz.size),
