@@ -24,8 +24,6 @@ HALF_CAR_MODULES: tuple[str, ...] = (
     "half-car-rear-suspension",
     "half-car",
 )
-#: Generic module kinds of a substructure (:data:`pipeline.modules.SOURCE_KEYS`).
-GENERIC_MODULES: tuple[str, ...] = ("lumped", "matrices", "modal", "semm")
 #: How a matrix model's FRF is evaluated (:class:`pipeline.models.matrices.Evaluation`).
 MATRIX_EVALUATIONS: tuple[str, ...] = ("direct", "modal", "craig-bampton")
 #: Noise models of the noise study (:data:`pipeline.noise.models.MODEL_CLASSES`).

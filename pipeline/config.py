@@ -1,7 +1,8 @@
 """Study configuration: TOML -> frozen dataclasses, validated as a whole.
 
-The schema's sections live in :mod:`pipeline.config_sections` and
-:mod:`pipeline.config_sources` and are re-exported here; this module holds the whole
+The schema's sections live in :mod:`pipeline.config_sections`,
+:mod:`pipeline.config_sources` and :mod:`pipeline.config_models` (a substructure's
+model types) and are re-exported here; this module holds the whole
 file (:class:`StudyConfig`) and its loading.
 
 Every section is a frozen dataclass; :func:`parse` walks the dataclass fields and
@@ -19,9 +20,22 @@ from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
+from pipeline.config_models import (
+    MODEL_TYPES,
+    Damping,
+    HalfCarOptions,
+    LumpedOptions,
+    MatrixOptions,
+    ModalOptions,
+    RigidBar,
+    SemmModelOptions,
+    SemmOptions,
+    SemmTruncation,
+    SemmVariant,
+    TorsionalSpring,
+)
 from pipeline.config_parse import documented, parse
 from pipeline.config_sections import (
-    HALF_CAR_MODELS,
     Compliance,
     ComputeSection,
     CouplingMethod,
@@ -29,11 +43,8 @@ from pipeline.config_sections import (
     CoverageSection,
     Estimator,
     FrequencySection,
-    GenericModel,
-    HalfCarModel,
     JointSection,
     LayoutCheck,
-    ModelName,
     NoiseCase,
     NoiseComparison,
     NoiseMethod,
@@ -58,15 +69,11 @@ from pipeline.config_sections import (
 from pipeline.config_sources import (
     FileSource,
     FrfKind,
+    ModelName,
     ReferenceSection,
-    RigidBar,
-    SemmOptions,
-    SemmTruncation,
-    SemmVariant,
     Substructure,
     SubstructureUncertainty,
     TimeSource,
-    TorsionalSpring,
     UncertaintySource,
     VirtualPoints,
 )
@@ -76,10 +83,7 @@ from pipeline.errors import ConfigError
 __all__ = [
     "CouplingMethod",
     "ReferenceMethod",
-    "HalfCarModel",
-    "GenericModel",
     "ModelName",
-    "HALF_CAR_MODELS",
     "ReferenceModel",
     "Estimator",
     "TestKind",
@@ -118,6 +122,13 @@ __all__ = [
     "SemmVariant",
     "SemmTruncation",
     "SemmOptions",
+    "MODEL_TYPES",
+    "HalfCarOptions",
+    "Damping",
+    "LumpedOptions",
+    "MatrixOptions",
+    "ModalOptions",
+    "SemmModelOptions",
     "Substructure",
     "ReferenceSection",
     "StudyConfig",
@@ -217,11 +228,14 @@ def describe(config: StudyConfig) -> Mapping[str, Any]:
 
     def plain(value: Any) -> Any:
         if is_dataclass(value):
-            return {
-                f.name: plain(getattr(value, f.name))
-                for f in fields(value)
-                if not f.metadata.get("internal")
-            }
+            table: dict[str, Any] = {}
+            for f in fields(value):
+                item = getattr(value, f.name)
+                if "keys_of" in f.metadata:  # the model type's keys, in the entry itself
+                    table.update(plain(item) if item is not None else {})
+                elif not f.metadata.get("internal"):
+                    table[f.name] = plain(item)
+            return table
         if isinstance(value, tuple | list):
             return [plain(v) for v in value]
         if isinstance(value, dict):

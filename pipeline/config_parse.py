@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import types
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from typing import Annotated, Any, Literal
 
@@ -120,27 +120,87 @@ def _parse_scalar(cls: type, data: Any, path: str, problems: list[str]) -> Any:
     return cls(data)
 
 
+@dataclass(frozen=True)
+class KeysOf:
+    """A field that takes the rest of its table: the keys that are not the table's own
+    fields, parsed as the dataclass ``types()[table[selector]]`` (a substructure's model
+    type, :mod:`pipeline.config_models`).  Without the selector the table has no other
+    keys and the field is None.
+
+    Attributes
+    ----------
+    selector : str
+        The field whose value names the dataclass (``"model"``).
+    types : callable
+        ``types() -> {name: dataclass}``, looked up whenever a config is parsed.
+    """
+
+    selector: str
+    types: Callable[[], Mapping[str, type]]
+
+    def dataclass_of(self, data: Mapping[str, Any]) -> type | None:
+        """The dataclass the table's selector names (None: no selector or unknown)."""
+        name = data.get(self.selector)
+        return self.types().get(name) if isinstance(name, str) else None
+
+    def users(self, key: str) -> list[str]:
+        """The selector values whose dataclass has ``key``."""
+        return [name for name, cls in self.types().items() if key in {f.name for f in fields(cls)}]
+
+
+def rest_field(fields_of: list[Any]) -> Any:
+    """The :class:`KeysOf` field among a dataclass's fields, or None."""
+    return next((f for f in fields_of if "keys_of" in f.metadata), None)
+
+
+def _unknown_key(
+    key: str, rest: KeysOf | None, data: Mapping[str, Any], prefix: str, names: set[str]
+) -> str:
+    users = rest.users(key) if rest is not None else []
+    if rest is not None and users:
+        given = data.get(rest.selector)
+        return (
+            f"{prefix}{key}: applies to {rest.selector} = {' | '.join(map(repr, users))}, "
+            f"not to {rest.selector} = {given!r}; remove it"
+        )
+    return f"{prefix}{key}: unknown key; allowed keys here: {sorted(names)}"
+
+
 def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> Any:
     if not isinstance(data, dict):
         problems.append(f"{path or 'config'}: expected a table, got {data!r}")
         return None
     hints = typing.get_type_hints(cls, include_extras=True)
     public = [f for f in fields(cls) if not f.metadata.get("internal")]
-    names = {f.name for f in public}
+    rest = rest_field(public)
+    own = [f for f in public if f is not rest]
+    keys_of = rest.metadata["keys_of"] if rest is not None else None
+    others = keys_of.dataclass_of(data) if keys_of is not None else None
+    names = {f.name for f in own} | ({f.name for f in fields(others)} if others else set())
     prefix = f"{path}." if path else ""
+    # An unknown type is the selector's problem; its keys are not judged against no type.
+    untyped = keys_of is not None and others is None and data.get(keys_of.selector) is not None
     for key in data:
-        if key not in names:
-            problems.append(f"{prefix}{key}: unknown key; allowed keys here: {sorted(names)}")
+        if key not in names and not (untyped and keys_of is not None and keys_of.users(key)):
+            problems.append(_unknown_key(key, keys_of, data, prefix, names))
     before = len(problems)
     values = {}
-    for f in public:
+    for f in own:
         if f.name in data:
             values[f.name] = parse(hints[f.name], data[f.name], prefix + f.name, problems)
         elif f.default is MISSING and f.default_factory is MISSING:
             problems.append(f"{prefix}{f.name}: missing required key ({f.metadata['doc']})")
+    if rest is not None and others is not None:
+        mine = {key: value for key, value in data.items() if key not in values and key in names}
+        values[rest.name] = _parse_dataclass(others, mine, path, problems)
     if len(problems) > before:
         return None
     return cls(**values)
+
+
+def keys_of(selector: str, types: Callable[[], Mapping[str, type]], text: str) -> Any:
+    """A :class:`KeysOf` field (default None) with its documentation."""
+    return field(default=None, metadata={"doc": text, "keys_of": KeysOf(selector, types)})
 
 
 def documented(text: str, default: Any = MISSING) -> Any:

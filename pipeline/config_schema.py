@@ -25,7 +25,14 @@ from collections.abc import Iterator, Mapping
 from dataclasses import MISSING, dataclass, fields, is_dataclass
 from typing import Any, Literal
 
-from pipeline.config import FileSource, JointSection, StudyConfig, Substructure, TpaSection
+from pipeline.config import (
+    FileSource,
+    JointSection,
+    SemmModelOptions,
+    StudyConfig,
+    Substructure,
+    TpaSection,
+)
 from pipeline.config_parse import allowed_values
 
 #: Open tables (owner section, key) whose keys another module parses as this section:
@@ -33,8 +40,8 @@ from pipeline.config_parse import allowed_values
 #: (:mod:`pipeline.semm.substructure`), the measured assemblies of ``[tpa]`` and
 #: ``[[joints]]`` (:mod:`pipeline.tpa.study`).
 PARSED_LATER: dict[tuple[type, str], type] = {
-    (Substructure, "numerical"): Substructure,
-    (Substructure, "experimental"): FileSource,
+    (SemmModelOptions, "numerical"): Substructure,
+    (SemmModelOptions, "experimental"): FileSource,
     (TpaSection, "assembly"): FileSource,
     (JointSection, "assembly"): FileSource,
 }
@@ -90,6 +97,40 @@ class Key:
 
 def _public(cls: type) -> list[Any]:
     return [f for f in fields(cls) if not f.metadata.get("internal")]
+
+
+@dataclass(frozen=True)
+class _Field:
+    """A key of a section: its field, the dataclass that declares it, and the model
+    types that take it (empty: every entry of the section)."""
+
+    field: Any
+    owner: type
+    users: tuple[str, ...] = ()
+
+    @property
+    def hint(self) -> Any:
+        return typing.get_type_hints(self.owner, include_extras=True)[self.field.name]
+
+
+def _keys(cls: type) -> list[_Field]:
+    """The keys a section's table may hold: its own fields, and for a field that takes
+    the rest of the table (a substructure's model-type keys) every type's fields, once
+    each with the types that take it."""
+    found: list[_Field] = []
+    for f in _public(cls):
+        keys_of = f.metadata.get("keys_of")
+        if keys_of is None:
+            found.append(_Field(f, cls))
+            continue
+        by_name: dict[str, _Field] = {}
+        for name, options in keys_of.types().items():
+            for inner in _public(options):
+                known = by_name.get(inner.name)
+                users = (*known.users, name) if known else (name,)
+                by_name[inner.name] = _Field(known.field if known else inner, options, users)
+        found += by_name.values()
+    return found
 
 
 def _without_none(hint: Any) -> tuple[Any, bool]:
@@ -194,22 +235,23 @@ def walk(root: type = StudyConfig, prefix: str = "") -> Iterator[Key]:
     Key
         A table's key comes before the keys inside it.
     """
-    hints = typing.get_type_hints(root, include_extras=True)
-    for f in _public(root):
+    for key in _keys(root):
+        f, hint = key.field, key.hint
         path = f"{prefix}.{f.name}" if prefix else f.name
-        section, array = _table_class(hints[f.name])
+        section, array = _table_class(hint)
         default, required = _default(f)
-        later = PARSED_LATER.get((root, f.name))
+        later = PARSED_LATER.get((key.owner, f.name))
         if section is not None:
             kind: KeyKind = "array of tables" if array else "table"
         else:
-            kind = "open table" if _is_open(hints[f.name]) else "value"
+            kind = "open table" if _is_open(hint) else "value"
+        meaning = str(f.metadata.get("doc", "")).strip()
         yield Key(
             path + ("[]" if array else ""),
-            type_text(hints[f.name]),
+            type_text(hint),
             default,
             required,
-            str(f.metadata.get("doc", "")).strip(),
+            f"{', '.join(key.users)}: {meaning}" if key.users and meaning else meaning,
             kind,
             later.__name__ if later else None,
         )
@@ -243,11 +285,11 @@ def section_class(path: str, root: type = StudyConfig) -> type:
     cls = root
     for part in filter(None, path.split(".")):
         name = part.removesuffix("[]")
-        hints = typing.get_type_hints(cls, include_extras=True)
-        if name not in {f.name for f in _public(cls)}:
+        key = next((k for k in _keys(cls) if k.field.name == name), None)
+        if key is None:
             raise KeyError(f"{path}: {name!r} is not a key of {cls.__name__}")
-        found, _ = _table_class(hints[name])
-        later = PARSED_LATER.get((cls, name))
+        found, _ = _table_class(key.hint)
+        later = PARSED_LATER.get((key.owner, name))
         if found is None and later is None:
             raise KeyError(f"{path}: {name!r} is not a table of {cls.__name__}")
         cls = typing.cast(type, found or later)
@@ -264,16 +306,15 @@ def unknown_keys(
     keys are names, not config keys) are not. Values are not checked (the config
     loader does that).
     """
-    hints = typing.get_type_hints(root, include_extras=True)
-    known = {f.name for f in _public(root)}
+    known = {k.field.name: k for k in _keys(root)}
     found = []
     for key, value in document.items():
         path = f"{prefix}.{key}" if prefix else key
         if key not in known:
             found.append(path)
             continue
-        section, array = _table_class(hints[key])
-        section = section or PARSED_LATER.get((root, key))
+        section, array = _table_class(known[key].hint)
+        section = section or PARSED_LATER.get((known[key].owner, key))
         if section is None:
             continue
         items = value if isinstance(value, list) else [value]

@@ -8,7 +8,6 @@ Each section is a frozen dataclass whose fields carry their documentation
 from __future__ import annotations
 
 import dataclasses
-import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal
@@ -22,9 +21,6 @@ from pipeline.timedata import ESTIMATORS, TESTS
 # mypy takes no runtime tuple in a Literal, so to it these are str.
 if TYPE_CHECKING:
     ReferenceMethod = str
-    HalfCarModel = str
-    GenericModel = str
-    ModelName = str
     ReferenceModel = str
     Estimator = str
     TestKind = str
@@ -33,14 +29,8 @@ if TYPE_CHECKING:
     NoisePlacement = str
     RegularisationMethod = str
     TpaRegularisation = str
-    HALF_CAR_MODELS: tuple[str, ...]
 else:
     ReferenceMethod = Literal[choices.REFERENCE_METHODS]
-    HalfCarModel = Literal[choices.HALF_CAR_MODULES]
-    GenericModel = Literal[choices.GENERIC_MODULES]
-    ModelName = HalfCarModel | GenericModel
-    #: The half-car modules (they need ``[study] parameters``).
-    HALF_CAR_MODELS: tuple[str, ...] = typing.get_args(HalfCarModel)
     ReferenceModel = Literal[choices.REFERENCE_MODELS]
     Estimator = Literal[ESTIMATORS]
     TestKind = Literal[TESTS]

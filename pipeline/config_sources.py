@@ -1,17 +1,18 @@
-"""The study config's sources: substructures (a module, files or time data), the
-measured reference's file keys, virtual points and a substructure's uncertainty."""
+"""The study config's sources: substructures (a model, files or time data), the
+measured reference's file keys, virtual points and a substructure's uncertainty.
+A model type's own keys are :mod:`pipeline.config_models`."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pipeline import choices
-from pipeline.config_parse import documented
+from pipeline.config_models import model_type_names, model_types
+from pipeline.config_parse import OneOf, documented, keys_of
 from pipeline.config_sections import (
     Estimator,
     LayoutCheck,
-    ModelName,
     ReferenceMethod,
     ReferenceModel,
     SensorQuantity,
@@ -23,18 +24,12 @@ FrfKind = Kind
 # Allowed values from their tables, for the config parser; str to mypy (as in config_sections).
 if TYPE_CHECKING:
     UncertaintySource = str
-    SemmVariant = str
-    SemmTruncation = str
-    MatrixEvaluation = str
-    MatrixResponses = str
     ReferenceEvaluation = str
 else:
     UncertaintySource = Literal[choices.UNCERTAINTY_SOURCES]
-    SemmVariant = Literal[choices.SEMM_VARIANTS]
-    SemmTruncation = Literal[choices.SEMM_TRUNCATIONS]
-    MatrixEvaluation = Literal[("auto", *choices.MATRIX_EVALUATIONS)]
-    MatrixResponses = Literal[choices.MATRIX_RESPONSES]
     ReferenceEvaluation = Literal[("auto", *choices.REFERENCE_EVALUATIONS)]
+#: A substructure's model type, looked up in its table when a config is parsed.
+ModelName = Annotated[str, OneOf(model_type_names)]
 
 
 @dataclass(frozen=True)
@@ -149,28 +144,6 @@ class FileSource:
 
 
 @dataclass(frozen=True)
-class RigidBar:
-    """``rigid_bars``: a rigid bar in heave and pitch described by two end DoFs."""
-
-    front: str = documented("DoF of the front point")
-    rear: str = documented("DoF of the rear point")
-    mass: float = documented("mass in kg")
-    inertia: float = documented("pitch inertia about the centre of gravity, kg m^2")
-    length_front: float = documented("distance front point -> centre of gravity, m")
-    length_rear: float = documented("distance centre of gravity -> rear point, m")
-
-
-@dataclass(frozen=True)
-class TorsionalSpring:
-    """``torsional_springs``: a spring on the pitch ``(u_front - u_rear) / length``."""
-
-    front: str = documented("DoF of the front point")
-    rear: str = documented("DoF of the rear point")
-    stiffness: float = documented("N m/rad")
-    length: float = documented("distance between the two points, m")
-
-
-@dataclass(frozen=True)
 class SubstructureUncertainty:
     """``uncertainty`` of a substructure: where the per-line uncertainty of its FRF comes
     from (see :mod:`pipeline.uncertainty.estimate`)."""
@@ -196,127 +169,21 @@ class SubstructureUncertainty:
     )
 
 
-@dataclass(frozen=True)
-class SemmOptions:
-    """``semm = {...}`` of a ``model = "semm"`` substructure (:func:`pipeline.semm.semm`)."""
-
-    variant: SemmVariant = documented(
-        "basic, extended or fully-extended (Klaassen et al. 2018)", "fully-extended"
-    )
-    extra: tuple[str, ...] = documented(
-        "extended: numerical DoFs added to the removed model's interface", ()
-    )
-    truncation: SemmTruncation = documented(
-        "pseudo-inverses: auto (per line from the measurement's uncertainty), none, rank "
-        "(a fixed rank) or tikhonov (a fixed alpha)",
-        "auto",
-    )
-    rank: int | None = documented("truncation = rank: singular values kept", None)
-    alpha: float | None = documented(
-        "truncation = tikhonov: alpha relative to the line's largest singular value", None
-    )
-    averages: int | None = documented(
-        "Welch averages of the measurement, for its uncertainty from its coherence (default: "
-        "the estimate's, for time data)",
-        None,
-    )
-    threshold: float | None = documented(
-        "channel consistency: misfit ratio to the median channel's above which a channel is "
-        "flagged (default: pipeline.semm's)",
-        None,
-    )
-
-
 @dataclass(frozen=True, kw_only=True)
 class Substructure(FileSource):
-    """``[[substructures]]``: one subsystem, from an analytic module or FRF files."""
+    """``[[substructures]]``: one subsystem, from a model (``model``) or FRF files."""
 
     name: str = documented("substructure name")
     model: ModelName | None = documented(
-        "analytic module: a half-car module, lumped, matrices or modal (give model, file or files)",
+        "model type: a half-car module, lumped, matrices, modal or semm (give model, file, "
+        "files or time)",
         None,
     )
-    masses: dict[str, float] = documented("lumped: point masses by DoF, kg", {})
-    springs: tuple[tuple[str, str, float], ...] = documented(
-        "lumped: [dof_a, dof_b or 'ground', N/m]", ()
+    options: Any = keys_of(
+        "model",
+        model_types,
+        "the model type's own keys (pipeline.config_models), given in the entry itself",
     )
-    dampers: tuple[tuple[str, str, float], ...] = documented(
-        "lumped: [dof_a, dof_b or 'ground', N s/m]", ()
-    )
-    rigid_bars: tuple[RigidBar, ...] = documented("lumped: rigid bars in heave and pitch", ())
-    torsional_springs: tuple[TorsionalSpring, ...] = documented("lumped: torsional springs", ())
-    rayleigh: tuple[float, float] | None = documented(
-        "lumped, matrices: proportional damping [alpha, beta], C += alpha M + beta K", None
-    )
-    loss_factor: float = documented("lumped, matrices: structural damping, K (1 + j eta)", 0.0)
-    matrices: str | dict[str, str] | None = documented(
-        "matrices: an .npz file with arrays M, K (C, D, dofs optional; dense or CSR parts), an "
-        "Ansys .full file (the ansys extra), or a table {M = 'M.mtx', K = 'K.mtx', C = "
-        "'C.mtx'} of Matrix Market, scipy sparse .npz or .npy files; kept sparse",
-        None,
-    )
-    dofs: tuple[str, ...] = documented(
-        "matrices: DoF label of each matrix row (required for "
-        ".mtx; an .npz may hold them as 'dofs')",
-        (),
-    )
-    dofs_file: str | None = documented(
-        "matrices: DoF table, one row per matrix row: CSV with columns node, direction, or "
-        "one label per line (instead of dofs)",
-        None,
-    )
-    evaluation: MatrixEvaluation = documented(
-        "matrices: how the FRF is evaluated: direct (sparse solve per line), modal (lowest "
-        "modes + static residual), craig-bampton (needed DoFs + fixed-interface modes); "
-        "auto: modal when modes or modes_below_hz is given or above 20,000 DoFs, else direct",
-        "auto",
-    )
-    modes: int = documented(
-        "matrices: modes kept by the modal path (craig-bampton: "
-        "fixed-interface modes); 0 = the exact direct path",
-        0,
-    )
-    modes_below_hz: float | None = documented(
-        "matrices: keep every mode below this frequency, Hz (modal, craig-bampton)", None
-    )
-    residual: bool = documented(
-        "matrices, modal path: add the static residual flexibility of the truncated modes", True
-    )
-    responses: MatrixResponses | tuple[str, ...] = documented(
-        "matrices: DoFs the FRF is produced on: needed (interfaces, report components, the "
-        "measured reference's DoFs), all, or a list of DoFs (added to the needed ones); auto: "
-        "all up to 100 DoFs, else needed",
-        "auto",
-    )
-    frequencies_hz: tuple[float, ...] = documented(
-        "modal: undamped natural frequency per mode, Hz", ()
-    )
-    damping_ratios: tuple[float, ...] = documented("modal: viscous damping ratio per mode", ())
-    shapes: dict[str, tuple[float, ...]] = documented(
-        "modal: mass-normalised mode shapes, {dof = [one value per mode]}", {}
-    )
-    modes_file: str | None = documented(
-        "modal: CSV with columns frequency_hz, damping_ratio and one per DoF, one row per "
-        "mode (instead of frequencies_hz, damping_ratios, shapes)",
-        None,
-    )
-    residual_flexibility: tuple[tuple[float, ...], ...] = documented(
-        "modal: upper residual R_f, m/N, added as R_f (n_dof x n_dof, DoFs in shapes order)", ()
-    )
-    residual_inertia: tuple[tuple[float, ...], ...] = documented(
-        "modal: lower residual R_i, 1/kg, added as -R_i / omega^2", ()
-    )
-    numerical: dict[str, Any] | None = documented(
-        "semm: the numerical model, a module table {model = 'lumped' | 'matrices' | 'modal', "
-        "with that module's keys}",
-        None,
-    )
-    experimental: dict[str, Any] | None = documented(
-        "semm: the measurement at some of the numerical DoFs, a source table {file = ..., or "
-        "files, or time; read, kind, units, resample, rename, vpt}",
-        None,
-    )
-    semm: SemmOptions = documented("semm: variant, truncation, consistency", SemmOptions())
     uncertainty: SubstructureUncertainty | None = documented(
         "per-line uncertainty of the FRF, propagated to the lm-fbs result (without it an "
         "analytic substructure is exact)",

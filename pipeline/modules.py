@@ -10,7 +10,7 @@ appended with its key path (``substructures[1].springs[0]``).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import MISSING, Field, fields
 from pathlib import Path
 from typing import Any, TypeVar
@@ -18,7 +18,16 @@ from typing import Any, TypeVar
 import numpy as np
 import scipy.sparse
 
-from pipeline.config import HALF_CAR_MODELS, StudyConfig, Substructure
+from pipeline.choices import HALF_CAR_MODULES
+from pipeline.config import (
+    Damping,
+    HalfCarOptions,
+    LumpedOptions,
+    MatrixOptions,
+    ModalOptions,
+    StudyConfig,
+    Substructure,
+)
 from pipeline.errors import PipelineError
 from pipeline.models.half_car import MODULES, HalfCarParameters
 from pipeline.models.lumped import GROUND, LumpedBuilder, LumpedModel
@@ -36,47 +45,13 @@ AUTO_DIRECT_MAX_DOFS = 20_000
 #: multiple of the axis' last line, so its error bound holds over the band.
 AUTO_CUTOFF_FACTOR = 5.0
 
-#: The keys each kind of source uses, besides name, model, rename, uncertainty and remove.
-SOURCE_KEYS: Mapping[str, tuple[str, ...]] = {
-    "half-car": (),
-    "lumped": (
-        "masses",
-        "springs",
-        "dampers",
-        "rigid_bars",
-        "torsional_springs",
-        "rayleigh",
-        "loss_factor",
-    ),
-    "matrices": (
-        "matrices",
-        "dofs",
-        "dofs_file",
-        "evaluation",
-        "modes",
-        "modes_below_hz",
-        "residual",
-        "responses",
-        "rayleigh",
-        "loss_factor",
-    ),
-    "modal": (
-        "frequencies_hz",
-        "damping_ratios",
-        "shapes",
-        "modes_file",
-        "residual_flexibility",
-        "residual_inertia",
-    ),
-    "file": ("file", "files", "time", "read", "kind", "units", "resample", "vpt"),
-    "semm": ("numerical", "experimental", "semm"),
-}
-_ALWAYS = ("name", "model", "rename", "uncertainty", "remove")
+#: The keys only a file source takes (a model entry refuses them).
+FILE_KEYS = ("file", "files", "time", "read", "kind", "units", "resample", "vpt")
 
 
 def source_kind(substructure: Substructure) -> str:
-    """``"half-car"``, ``"lumped"``, ``"matrices"``, ``"modal"`` or ``"file"``."""
-    if substructure.model in HALF_CAR_MODELS:
+    """``"half-car"`` (any half-car module), its model type, or ``"file"``."""
+    if substructure.model in HALF_CAR_MODULES:
         return "half-car"
     return substructure.model or "file"
 
@@ -95,21 +70,21 @@ def _default(f: Field) -> object:
 
 
 def check_keys(substructure: Substructure, where: str, problems: list[str]) -> None:
-    """Each key given belongs to the entry's kind of source; exactly one source."""
+    """Exactly one source; a model entry takes no file keys (the parser already refused
+    any other model type's keys)."""
     sources = [key for key in ("model", "file", "files", "time") if getattr(substructure, key)]
     if len(sources) != 1:
         problems.append(
             f"{where}: give exactly one of model, file, files and time, got {sources or 'none'}"
         )
         return
-    kind = source_kind(substructure)
-    allowed = set(SOURCE_KEYS[kind]) | set(_ALWAYS)
+    if substructure.model is None:
+        return
     for key in given_keys(substructure):
-        if key not in allowed:
-            users = [k for k, keys in SOURCE_KEYS.items() if key in keys]
+        if key in FILE_KEYS:
             problems.append(
-                f"{where}.{key}: applies to {' and '.join(users)} substructures, "
-                f"not to {kind!r}; remove it"
+                f"{where}.{key}: applies to file substructures, not to "
+                f"model = {substructure.model!r}; remove it"
             )
 
 
@@ -145,15 +120,15 @@ def _relabelled(
     )
 
 
-def _damping_problems(s: Substructure, where: str, problems: list[str]) -> None:
-    if s.rayleigh is not None and min(s.rayleigh) < 0:
-        problems.append(f"{where}.rayleigh: alpha and beta must be >= 0, got {list(s.rayleigh)}")
-    if s.loss_factor < 0:
-        problems.append(f"{where}.loss_factor: must be >= 0, got {s.loss_factor}")
+def _damping_problems(o: Damping, where: str, problems: list[str]) -> None:
+    if o.rayleigh is not None and min(o.rayleigh) < 0:
+        problems.append(f"{where}.rayleigh: alpha and beta must be >= 0, got {list(o.rayleigh)}")
+    if o.loss_factor < 0:
+        problems.append(f"{where}.loss_factor: must be >= 0, got {o.loss_factor}")
 
 
 def _with_damping(
-    s: Substructure,
+    o: Damping,
     mass: MatrixT,
     damping: MatrixT,
     stiffness: MatrixT,
@@ -161,46 +136,48 @@ def _with_damping(
 ) -> tuple[MatrixT, MatrixT | None]:
     """Viscous and structural damping with the entry's Rayleigh (``C += alpha M + beta
     K``) and loss factor (``D = eta K``), for dense and sparse matrices alike."""
-    if s.rayleigh is not None:
-        alpha, beta = s.rayleigh
+    if o.rayleigh is not None:
+        alpha, beta = o.rayleigh
         damping = damping + alpha * mass + beta * stiffness
-    return damping, s.loss_factor * stiffness if s.loss_factor else structural
+    return damping, o.loss_factor * stiffness if o.loss_factor else structural
 
 
-def _damped(model: LumpedModel, s: Substructure, where: str, problems: list[str]) -> LumpedModel:
+def _damped(model: LumpedModel, o: LumpedOptions, where: str, problems: list[str]) -> LumpedModel:
     """The lumped model with the entry's Rayleigh and structural damping."""
-    _damping_problems(s, where, problems)
+    _damping_problems(o, where, problems)
     damping, structural = _with_damping(
-        s, model.mass, model.damping, model.stiffness, model.structural
+        o, model.mass, model.damping, model.stiffness, model.structural
     )
     return LumpedModel(
         model.dofs, model.mass, damping, model.stiffness, name=model.name, structural=structural
     )
 
 
-def _lumped_dofs(s: Substructure) -> list[str]:
-    named = list(s.masses)
-    for a, b, _ in (*s.springs, *s.dampers):
+def _lumped_dofs(o: LumpedOptions) -> list[str]:
+    named = list(o.masses)
+    for a, b, _ in (*o.springs, *o.dampers):
         named += [a, b]
-    for bar in s.rigid_bars:
+    for bar in o.rigid_bars:
         named += [bar.front, bar.rear]
-    for spring in s.torsional_springs:
+    for spring in o.torsional_springs:
         named += [spring.front, spring.rear]
     return [dof for dof in dict.fromkeys(named) if dof != GROUND]
 
 
-def build_lumped(s: Substructure, where: str, problems: list[str]) -> LumpedModel | None:
+def build_lumped(
+    name: str, o: LumpedOptions, config: StudyConfig, where: str, problems: list[str]
+) -> LumpedModel | None:
     """The lumped module of a ``model = "lumped"`` entry."""
-    builder = LumpedBuilder(_lumped_dofs(s), name=s.name)
-    if not s.masses and not s.rigid_bars:
+    builder = LumpedBuilder(_lumped_dofs(o), name=name)
+    if not o.masses and not o.rigid_bars:
         problems.append(f"{where}.masses: a lumped module needs masses (or rigid_bars)")
     before = len(problems)
-    for dof, mass in s.masses.items():
+    for dof, mass in o.masses.items():
         if mass < 0:
             problems.append(f"{where}.masses.{dof}: must be >= 0 kg, got {mass}")
         builder.mass(dof, mass)
     for key, add in (("springs", builder.spring), ("dampers", builder.damper)):
-        for i, (a, b, value) in enumerate(getattr(s, key)):
+        for i, (a, b, value) in enumerate(getattr(o, key)):
             if a == GROUND or value < 0 or a == b:
                 problems.append(
                     f"{where}.{key}[{i}]: need [dof, dof or 'ground', value >= 0] "
@@ -208,7 +185,7 @@ def build_lumped(s: Substructure, where: str, problems: list[str]) -> LumpedMode
                 )
                 continue
             add(a, None if b == GROUND else b, value)
-    for i, bar in enumerate(s.rigid_bars):
+    for i, bar in enumerate(o.rigid_bars):
         if bar.length_front + bar.length_rear <= 0:
             problems.append(f"{where}.rigid_bars[{i}]: length_front + length_rear must be > 0")
             continue
@@ -220,7 +197,7 @@ def build_lumped(s: Substructure, where: str, problems: list[str]) -> LumpedMode
             length_front=bar.length_front,
             length_rear=bar.length_rear,
         )
-    for i, spring in enumerate(s.torsional_springs):
+    for i, spring in enumerate(o.torsional_springs):
         if spring.length <= 0:
             problems.append(f"{where}.torsional_springs[{i}].length: must be > 0")
             continue
@@ -229,74 +206,75 @@ def build_lumped(s: Substructure, where: str, problems: list[str]) -> LumpedMode
         )
     if len(problems) > before:
         return None
-    return _damped(builder.build(), s, where, problems)
+    return _damped(builder.build(), o, where, problems)
 
 
-def _matrix_source(s: Substructure, config: StudyConfig) -> Path | dict[str, Path]:
-    assert s.matrices is not None  # the callers check
+def _matrix_source(o: MatrixOptions, config: StudyConfig) -> Path | dict[str, Path]:
+    assert o.matrices is not None  # the callers check
     return (
-        config.resolve(s.matrices)
-        if isinstance(s.matrices, str)
-        else {name: config.resolve(path) for name, path in s.matrices.items()}
+        config.resolve(o.matrices)
+        if isinstance(o.matrices, str)
+        else {name: config.resolve(path) for name, path in o.matrices.items()}
     )
 
 
 def module_files(s: Substructure, config: StudyConfig) -> tuple[Path, ...]:
     """The files an analytic entry reads (matrices and their DoF table, a modal entry's
     modes file), for provenance."""
-    if s.model == "modal" and s.modes_file:
-        return (config.resolve(s.modes_file),)
-    if s.model != "matrices" or s.matrices is None:
+    o = s.options
+    if isinstance(o, ModalOptions) and o.modes_file:
+        return (config.resolve(o.modes_file),)
+    if not isinstance(o, MatrixOptions) or o.matrices is None:
         return ()
-    source = _matrix_source(s, config)
+    source = _matrix_source(o, config)
     found = (source,) if isinstance(source, Path) else tuple(source.values())
-    return found + ((config.resolve(s.dofs_file),) if s.dofs_file else ())
+    return found + ((config.resolve(o.dofs_file),) if o.dofs_file else ())
 
 
 def _matrix_labels(
-    s: Substructure, config: StudyConfig, stored: tuple[str, ...], where: str, problems: list[str]
+    o: MatrixOptions, config: StudyConfig, stored: tuple[str, ...], where: str, problems: list[str]
 ) -> tuple[str, ...]:
     """The row labels: ``dofs``, else ``dofs_file``, else those the source holds."""
-    if s.dofs and s.dofs_file is not None:
+    if o.dofs and o.dofs_file is not None:
         problems.append(
             f"{where}.dofs_file: give the DoF labels either as dofs or in dofs_file, not both"
         )
         return ()
-    if s.dofs_file is None:
-        return tuple(s.dofs) or stored
+    if o.dofs_file is None:
+        return tuple(o.dofs) or stored
     try:
-        return read_dof_table(config.resolve(s.dofs_file))
+        return read_dof_table(config.resolve(o.dofs_file))
     except PipelineError as err:
         problems.append(f"{where}.dofs_file: {err}")
         return ()
 
 
 def _evaluation(
-    s: Substructure, config: StudyConfig, n: int, where: str, problems: list[str]
+    o: MatrixOptions, config: StudyConfig, n: int, where: str, problems: list[str]
 ) -> Evaluation | None:
-    method = s.evaluation
+    method = o.evaluation
     if method == "auto":
-        modal = s.modes or s.modes_below_hz is not None or n > AUTO_DIRECT_MAX_DOFS
+        modal = o.modes or o.modes_below_hz is not None or n > AUTO_DIRECT_MAX_DOFS
         method = "modal" if modal else "direct"
-    below = s.modes_below_hz
-    if method == "modal" and not s.modes and below is None and config.frequency is not None:
+    below = o.modes_below_hz
+    if method == "modal" and not o.modes and below is None and config.frequency is not None:
         below = AUTO_CUTOFF_FACTOR * config.frequency.stop_hz
-    if method == "direct" and (s.modes or s.modes_below_hz is not None):
+    if method == "direct" and (o.modes or o.modes_below_hz is not None):
         problems.append(
             f"{where}.evaluation: 'direct' keeps every mode; remove modes and "
             "modes_below_hz, or use evaluation = 'modal' or 'craig-bampton'"
         )
         return None
-    if method != "direct" and not 0 <= s.modes < n:
+    if method != "direct" and not 0 <= o.modes < n:
         problems.append(
             f"{where}.modes: must be 0 (the exact direct path) or 1..{n - 1} "
-            f"(modal synthesis needs fewer modes than DoFs), got {s.modes}"
+            f"(modal synthesis needs fewer modes than DoFs), got {o.modes}"
         )
         return None
-    if method != "direct" and not s.modes and (below is None or below <= 0):
+    if method != "direct" and not o.modes and (below is None or below <= 0):
         problems.append(f"{where}.modes: {method} needs modes (a count) or modes_below_hz > 0")
         return None
-    return Evaluation(method, s.modes, below, s.residual)
+    return Evaluation(method, o.modes, below, o.residual)
 
 
 def _asymmetric(matrices: Mapping[str, scipy.sparse.csr_array]) -> list[str]:
@@ -309,21 +287,21 @@ def _asymmetric(matrices: Mapping[str, scipy.sparse.csr_array]) -> list[str]:
 
 
 def build_matrices(
-    s: Substructure, config: StudyConfig, where: str, problems: list[str]
+    name: str, o: MatrixOptions, config: StudyConfig, where: str, problems: list[str]
 ) -> MatrixModel | None:
     """The matrix module of a ``model = "matrices"`` entry (matrices kept sparse)."""
-    if s.matrices is None:
+    if o.matrices is None:
         problems.append(
             f"{where}.matrices: missing; give an .npz file or {{M = 'M.mtx', K = 'K.mtx'}}"
         )
         return None
     try:
-        matrices, stored, responses = read_matrices(_matrix_source(s, config))
+        matrices, stored, responses = read_matrices(_matrix_source(o, config))
     except PipelineError as err:
         problems.append(f"{where}.matrices: {err}")
         return None
     before = len(problems)
-    dofs = _matrix_labels(s, config, stored, where, problems)
+    dofs = _matrix_labels(o, config, stored, where, problems)
     if len(problems) > before:
         return None
     shapes = {name: m.shape for name, m in matrices.items()}
@@ -343,16 +321,16 @@ def build_matrices(
     if asymmetric:
         problems.append(f"{where}.matrices: {asymmetric} are not symmetric")
         return None
-    evaluation = _evaluation(s, config, n, where, problems)
-    _damping_problems(s, where, problems)
+    evaluation = _evaluation(o, config, n, where, problems)
+    _damping_problems(o, where, problems)
     if evaluation is None or len(problems) > before:
         return None
     mass, stiffness = matrices["M"], matrices["K"]
     damping, structural = _with_damping(
-        s, mass, matrices.get("C", scipy.sparse.csr_array((n, n))), stiffness, matrices.get("D")
+        o, mass, matrices.get("C", scipy.sparse.csr_array((n, n))), stiffness, matrices.get("D")
     )
     return MatrixModel(
-        s.name,
+        name,
         dofs,
         mass,
         scipy.sparse.csr_array(damping),
@@ -379,28 +357,28 @@ def _square(
 
 
 def build_modal(
-    s: Substructure, config: StudyConfig, where: str, problems: list[str]
+    name: str, o: ModalOptions, config: StudyConfig, where: str, problems: list[str]
 ) -> ModalModel | None:
     """The modal module of a ``model = "modal"`` entry."""
-    if s.modes_file is not None:
-        if s.frequencies_hz or s.damping_ratios or s.shapes:
+    if o.modes_file is not None:
+        if o.frequencies_hz or o.damping_ratios or o.shapes:
             problems.append(
                 f"{where}.modes_file: give the modes either in modes_file or as "
                 "frequencies_hz, damping_ratios and shapes, not both"
             )
             return None
         try:
-            dofs, frequencies, ratios, shapes = read_modes_csv(config.resolve(s.modes_file))
+            dofs, frequencies, ratios, shapes = read_modes_csv(config.resolve(o.modes_file))
         except PipelineError as err:
             problems.append(f"{where}.modes_file: {err}")
             return None
     else:
-        dofs = tuple(s.shapes)
-        frequencies, ratios = np.array(s.frequencies_hz), np.array(s.damping_ratios)
+        dofs = tuple(o.shapes)
+        frequencies, ratios = np.array(o.frequencies_hz), np.array(o.damping_ratios)
         n_modes = frequencies.size
         bad = [
             f"{where}.shapes.{dof}: {len(v)} values, expected one per mode ({n_modes})"
-            for dof, v in s.shapes.items()
+            for dof, v in o.shapes.items()
             if len(v) != n_modes
         ]
         if not n_modes or not dofs or ratios.size != n_modes or bad:
@@ -412,18 +390,38 @@ def build_modal(
             )
             problems.extend(bad)
             return None
-        shapes = np.array([s.shapes[dof] for dof in dofs], dtype=float)
+        shapes = np.array([o.shapes[dof] for dof in dofs], dtype=float)
     if (frequencies < 0).any() or (ratios < 0).any():
         problems.append(f"{where}: natural frequencies and damping ratios must be >= 0")
         return None
     before = len(problems)
     flexibility = _square(
-        s.residual_flexibility, len(dofs), f"{where}.residual_flexibility", problems
+        o.residual_flexibility, len(dofs), f"{where}.residual_flexibility", problems
     )
-    inertia = _square(s.residual_inertia, len(dofs), f"{where}.residual_inertia", problems)
+    inertia = _square(o.residual_inertia, len(dofs), f"{where}.residual_inertia", problems)
     if len(problems) > before:
         return None
-    return ModalModel(s.name, dofs, frequencies, ratios, shapes, flexibility, inertia)
+    return ModalModel(name, dofs, frequencies, ratios, shapes, flexibility, inertia)
+
+
+def build_half_car(
+    name: str, _: HalfCarOptions, model: str, parameters: HalfCarParameters | None
+) -> LumpedModel | None:
+    """A half-car module from the study's parameter set (None: the set has a problem)."""
+    if parameters is None:
+        return None
+    car = MODULES[model](parameters)
+    return LumpedModel(car.dofs, car.mass, car.damping, car.stiffness, name=name)
+
+
+#: How each model type of :data:`pipeline.config_models.MODEL_TYPES` builds its module:
+#: ``builder(name, options, config, where, problems) -> module or None`` (a SEMM entry is
+#: mixed with its measurement instead, :mod:`pipeline.semm.substructure`).
+BUILDERS: dict[str, Callable[..., Module | None]] = {
+    "lumped": build_lumped,
+    "matrices": build_matrices,
+    "modal": build_modal,
+}
 
 
 def build_module(
@@ -434,20 +432,12 @@ def build_module(
     problems: list[str],
 ) -> Module | None:
     """The analytic module of a substructure entry, relabelled by its ``rename``."""
-    kind = source_kind(s)
+    assert s.model is not None  # an analytic entry names its model type
     model: Module | None
-    if kind == "half-car":
-        if parameters is None:
-            return None
-        assert s.model is not None  # a half-car source names its module
-        car = MODULES[s.model](parameters)
-        model = LumpedModel(car.dofs, car.mass, car.damping, car.stiffness, name=s.name)
-    elif kind == "lumped":
-        model = build_lumped(s, where, problems)
-    elif kind == "matrices":
-        model = build_matrices(s, config, where, problems)
+    if s.model in HALF_CAR_MODULES:
+        model = build_half_car(s.name, s.options, s.model, parameters)
     else:
-        model = build_modal(s, config, where, problems)
+        model = BUILDERS[s.model](s.name, s.options, config, where, problems)
     return None if model is None else _relabelled(model, s.rename, where, problems)
 
 

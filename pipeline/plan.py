@@ -20,7 +20,7 @@ import numpy as np
 
 from pipeline import registry
 from pipeline.compute import check_compute
-from pipeline.config import FrequencySection
+from pipeline.config import FrequencySection, MatrixOptions
 from pipeline.coupling import Bushing
 from pipeline.coupling.regularise import option_problems
 from pipeline.decoupling import check_removal, removed_names
@@ -272,7 +272,8 @@ def _responses(
     reported = {d for pair in components for d in pair}
     restricted = []
     for i, (s, model) in enumerate(zip(config.substructures, built)):
-        listed = s.responses if isinstance(s.responses, tuple) else ()
+        responses = s.options.responses if isinstance(s.options, MatrixOptions) else "auto"
+        listed = responses if isinstance(responses, tuple) else ()
         unknown = sorted(set(listed) - set(getattr(model, "labels", ())))
         if unknown:
             problems.append(
@@ -282,8 +283,8 @@ def _responses(
         if (
             not isinstance(model, MatrixModel)
             or unknown
-            or s.responses == "all"
-            or (s.responses == "auto" and model.n_dof <= AUTO_ALL_MAX_DOFS)
+            or responses == "all"
+            or (responses == "auto" and model.n_dof <= AUTO_ALL_MAX_DOFS)
         ):
             restricted.append(model)
             continue

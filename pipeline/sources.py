@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import HALF_CAR_MODELS, StudyConfig
+from pipeline.choices import HALF_CAR_MODULES
+from pipeline.config import StudyConfig
 from pipeline.errors import ConfigError, SingularMatrixError
 from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure, measured, read_source, source_key
@@ -34,7 +35,7 @@ def study_parameters(
     users = [
         f"substructures[{i}]"
         for i, s in enumerate(config.substructures)
-        if s.model in HALF_CAR_MODELS
+        if s.model in HALF_CAR_MODULES
     ]
     if config.reference is not None and config.reference.model == WHOLE_CAR:
         users.append("reference.model")

@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from pipeline.choices import SYNTH_NOISE_MODELS
-from pipeline.config import HALF_CAR_MODELS, load_config
+from pipeline.choices import HALF_CAR_MODULES, SYNTH_NOISE_MODELS
+from pipeline.config import load_config
 from pipeline.errors import ConfigError
 from pipeline.estimation.simulate import SimulatedTest, simulate_test
 from pipeline.frf import FRF
@@ -163,7 +163,7 @@ def synthesize(
         ``overwrite`` is false (checked before anything is written).
     """
     config = load_config(config_path)
-    if not any(s.model in HALF_CAR_MODELS for s in config.substructures):
+    if not any(s.model in HALF_CAR_MODULES for s in config.substructures):
         return synthesize_rig(
             config_path,
             out_dir,

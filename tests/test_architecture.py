@@ -294,9 +294,10 @@ def test_the_choice_tables_are_the_implementations():
     import typing
 
     from pipeline import choices
+    from pipeline.config_models import MODEL_TYPES
     from pipeline.models.half_car import MODULES
     from pipeline.models.matrices import EvaluationName
-    from pipeline.modules import SOURCE_KEYS
+    from pipeline.modules import BUILDERS
     from pipeline.noise.models import MODEL_CLASSES
     from pipeline.reference import SOLVERS
     from pipeline.semm import VARIANTS
@@ -304,7 +305,8 @@ def test_the_choice_tables_are_the_implementations():
 
     assert tuple(SOLVERS) == choices.REFERENCE_METHODS
     assert tuple(MODULES) == choices.HALF_CAR_MODULES
-    assert set(choices.GENERIC_MODULES) <= set(SOURCE_KEYS)
+    # every model type is built: by BUILDERS, as a half-car module, or mixed (SEMM)
+    assert set(MODEL_TYPES) == set(BUILDERS) | set(MODULES) | {"semm"}
     assert tuple(MODEL_CLASSES) == choices.NOISE_MODELS
     assert typing.get_args(EvaluationName) == choices.MATRIX_EVALUATIONS
     assert VARIANTS == choices.SEMM_VARIANTS and set(RULES) == set(choices.SEMM_TRUNCATIONS)

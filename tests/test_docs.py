@@ -4,6 +4,7 @@ their generators write them, and the Sphinx site built with warnings as errors."
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import re
 import shlex
@@ -20,7 +21,13 @@ from docutils.nodes import make_id
 
 from benchmarks.docs_blocks import PERFORMANCE, read_block
 from benchmarks.examples import pages
-from pipeline.config import config_from_document, load_config
+from pipeline.config import (
+    FileSource,
+    LumpedOptions,
+    Substructure,
+    config_from_document,
+    load_config,
+)
 from pipeline.config_parse import documented
 from pipeline.config_schema import (
     PARSED_LATER,
@@ -145,15 +152,23 @@ def test_the_tables_parsed_later_are_parsed_as_their_sections(tmp_path: Path):
         prepare(load_config(config))
     message = str(raised.value)
     later = {f"{owner.__name__}.{key}": section for (owner, key), section in PARSED_LATER.items()}
+    lumped = sorted(  # a lumped entry's keys: every substructure's and the lumped type's
+        {f.name for f in dataclasses.fields(Substructure) if f.name != "options"}
+        | {f.name for f in dataclasses.fields(LumpedOptions)}
+        | {f.name for f in dataclasses.fields(FileSource)}
+    )
+    assert later["SemmModelOptions.numerical"] is Substructure
     expected = {
-        "substructures[0].numerical.bogus_numerical": later["Substructure.numerical"],
-        "substructures[0].experimental.bogus_experimental": later["Substructure.experimental"],
-        "tpa.assembly.bogus_tpa": later["TpaSection.assembly"],
-        "joints[0].assembly.bogus_joint": later["JointSection.assembly"],
+        "substructures[0].numerical.bogus_numerical": lumped,
+        "substructures[0].experimental.bogus_experimental": _fields(
+            later["SemmModelOptions.experimental"]
+        ),
+        "tpa.assembly.bogus_tpa": _fields(later["TpaSection.assembly"]),
+        "joints[0].assembly.bogus_joint": _fields(later["JointSection.assembly"]),
     }
     assert len(expected) == len(PARSED_LATER)
-    for path, section in expected.items():
-        assert f"{path}: unknown key; allowed keys here: {_fields(section)}" in message, path
+    for path, allowed in expected.items():
+        assert f"{path}: unknown key; allowed keys here: {allowed}" in message, path
 
 
 # --- the docs' TOML: every key in the schema ------------------------------------------

@@ -7,6 +7,8 @@ test only, runs through a whole study.
   ``write_frf`` and a study's ``file =`` source read it.
 - A noise model is its class in :data:`pipeline.noise.models.MODEL_CLASSES`.
 - A report section is its entry in :data:`pipeline.report.validation.SECTIONS`.
+- A model type is its options dataclass in :data:`pipeline.config_models.MODEL_TYPES`
+  and its builder in :data:`pipeline.modules.BUILDERS`.
 
 The dummy, ``dual-transposed``, is the dual (LM-FBS) formula with the transposed row
 block ``(Y B^T)^T`` on any number of substructures: a combination of capabilities the
@@ -24,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline import choices, registry
+from pipeline import choices, config_models, config_parse, modules, registry
 from pipeline.config import NoiseCase, NoiseSection, config_from_document, load_config
 from pipeline.coupling import couple, point_masses
 from pipeline.errors import ConfigError
@@ -203,3 +205,71 @@ def test_a_report_section_is_its_table_entry(monkeypatch, tmp_path):
     assert "<h2>Methods at a glance</h2>" in html
     assert "2 coupled methods: lm-fbs, jetmundsen." in html
     assert html.index("<h2>Provenance</h2>") < html.index("<h2>Methods at a glance</h2>")
+
+
+@dataclasses.dataclass(frozen=True)
+class ChainOptions:
+    """``model = "chain"``: equal masses in a line, equal springs between neighbours and
+    to the ground."""
+
+    dofs: tuple[str, ...] = config_parse.documented("DoFs in chain order")
+    mass: float = config_parse.documented("kg per DoF")
+    stiffness: float = config_parse.documented("N/m between neighbours")
+    ground: float = config_parse.documented("N/m from each DoF to the ground", 0.0)
+
+
+def build_chain(name, options, config, where, problems):
+    if options.mass <= 0:
+        problems.append(f"{where}.mass: must be > 0 kg, got {options.mass}")
+        return None
+    builder = LumpedBuilder(list(options.dofs), name=name)
+    for dof in options.dofs:
+        builder.mass(dof, options.mass)
+        if options.ground:
+            builder.spring(dof, None, options.ground)
+    for a, b in zip(options.dofs, options.dofs[1:]):
+        builder.spring(a, b, options.stiffness)
+    return builder.build()
+
+
+@pytest.fixture
+def dummy_model_type(monkeypatch):
+    """A model type is its options dataclass and its builder, for this test only."""
+    monkeypatch.setitem(config_models.MODEL_TYPES, "chain", ChainOptions)
+    monkeypatch.setitem(modules.BUILDERS, "chain", build_chain)
+    return "chain"
+
+
+def _floor_document(floor: dict) -> tuple[dict, Path]:
+    path = data_path("lumped_chain.toml")
+    document = tomllib.loads(path.read_text())
+    document["substructures"][2] = {"name": "floor", **floor}
+    return document, path
+
+
+def test_a_model_type_is_its_table_entry(dummy_model_type, tmp_path):
+    """The floor of ``lumped_chain.toml`` as a chain gives bitwise what the same floor as
+    a lumped module gives; the chain's keys are its own."""
+    chain = {"model": "chain", "dofs": ["g1", "g2"], "mass": 80.0, "stiffness": 3e5}
+    lumped = {
+        "model": "lumped",
+        "masses": {"g1": 80.0, "g2": 80.0},
+        "springs": [["g1", "ground", 1e6], ["g2", "ground", 1e6], ["g1", "g2", 3e5]],
+    }
+    results = []
+    for floor in ({**chain, "ground": 1e6}, lumped):
+        config = config_from_document(*_floor_document(floor))
+        results.append(run_study(config, out=tmp_path / floor["model"]))
+    ours, theirs = results
+    for method in theirs.coupled:
+        np.testing.assert_array_equal(ours.coupled[method].values, theirs.coupled[method].values)
+    assert float(np.max(ours.errors["lm-fbs"])) < 1e-9  # against the assembled model
+    assert "model = chain" in (tmp_path / "chain" / "report.html").read_text()
+    with pytest.raises(
+        ConfigError, match=r"substructures\[2\]\.masses: applies to model = 'lumped'"
+    ):
+        config_from_document(*_floor_document({**chain, "masses": {"g1": 1.0}}))
+    with pytest.raises(ConfigError, match=r"substructures\[2\]\.stiffness: missing required"):
+        config_from_document(*_floor_document({"model": "chain", "dofs": ["g1"], "mass": 1.0}))
+    with pytest.raises(ConfigError, match=r"substructures\[2\]\.mass: must be > 0 kg"):
+        run_study(config_from_document(*_floor_document({**chain, "mass": 0.0})))

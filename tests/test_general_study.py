@@ -397,7 +397,7 @@ BAD = [
     (
         "key of another model",
         ('model = "lumped"', 'model = "lumped"\nmodes_file = "m.csv"'),
-        "substructures[0].modes_file: applies to modal substructures, not to 'lumped'",
+        "substructures[0].modes_file: applies to model = 'modal', not to model = 'lumped'",
     ),
     (
         "rename unknown dof",
@@ -426,7 +426,10 @@ BAD = [
     ),
     (
         "half-car without parameters",
-        ('model = "lumped"', 'model = "half-car-body"\nrename = { u1 = "a0", u2 = "a1" }'),
+        (
+            'model = "lumped"\nmasses = { a0 = 1.0, a1 = 1.0 }\nsprings = [["a0", "a1", 100.0]]',
+            'model = "half-car-body"\nrename = { u1 = "a0", u2 = "a1" }',
+        ),
         "study.parameters: missing; substructures[0] use half-car modules",
     ),
     (

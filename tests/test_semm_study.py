@@ -145,7 +145,9 @@ def test_bad_semm_entries_name_their_key(tmp_path):
     ):
         prepare(load_config(path))
     path.write_text(text.replace('model = "lumped", masses', 'model = "lumped", modes = 3, masses'))
-    with pytest.raises(ConfigError, match=r"substructures\[0\]\.numerical\.modes: applies to"):
+    with pytest.raises(
+        ConfigError, match=r"substructures\[0\]\.numerical\.modes: applies to model = 'matrices'"
+    ):
         prepare(load_config(path))
     path.write_text(text.replace('"measured.parquet"', '"missing.parquet"'))
     with pytest.raises(ConfigError, match=r"substructures\[0\]\.experimental\.file"):

@@ -7,7 +7,7 @@ from typing import cast
 
 import numpy as np
 
-from pipeline.config import Substructure
+from pipeline.config import Damping, LumpedOptions
 from pipeline.measured import MeasuredSubstructure
 from pipeline.models.matrices import MatrixModel
 from pipeline.models.modal import ModalModel
@@ -18,7 +18,7 @@ from pipeline.report.builder import Report
 Row = tuple[object, ...]
 
 
-def _damping_rows(s: Substructure) -> list[Row]:
+def _damping_rows(s: Damping) -> list[Row]:
     rows: list[Row] = []
     if s.rayleigh is not None:
         rows.append(
@@ -29,7 +29,7 @@ def _damping_rows(s: Substructure) -> list[Row]:
     return rows
 
 
-def lumped_rows(s: Substructure) -> list[Row]:
+def lumped_rows(s: LumpedOptions) -> list[Row]:
     """(element, DoFs, value, unit) of a lumped module."""
     rows: list[Row] = [("mass", dof, value, "kg") for dof, value in s.masses.items()]
     rows += [("spring", f"{a} - {b}", value, "N/m") for a, b, value in s.springs]
@@ -87,7 +87,7 @@ def add_substructures(report: Report, plan: Plan) -> None:
         if kind == "lumped":
             report.add_table(
                 ["element", "DoFs", "value", "unit"],
-                lumped_rows(s),
+                lumped_rows(s.options),
                 caption=f"{s.name}: lumped module",
             )
         elif kind == "matrices":
@@ -101,10 +101,10 @@ def add_substructures(report: Report, plan: Plan) -> None:
             report.add_table(
                 ["key", "value"],
                 [
-                    ("matrices", str(s.matrices)),
+                    ("matrices", str(s.options.matrices)),
                     ("DoFs", len(model.dofs)),
                     ("FRF", solve),
-                    *[(r[0], r[2]) for r in _damping_rows(s)],
+                    *[(r[0], r[2]) for r in _damping_rows(s.options)],
                 ],
                 caption=f"{s.name}: matrix module",
             )

@@ -23,7 +23,7 @@ from typing import Any, TypedDict, cast
 
 import numpy as np
 
-from pipeline.config import FileSource, SemmOptions, StudyConfig, Substructure
+from pipeline.config import FileSource, SemmModelOptions, SemmOptions, StudyConfig, Substructure
 from pipeline.config_parse import parse
 from pipeline.errors import PipelineError, SemmConsistencyWarning
 from pipeline.frf import FRF
@@ -114,7 +114,10 @@ def _numerical(
     problems: list[str],
 ) -> tuple[Module, tuple[Path, ...]] | None:
     entry = parse(
-        Substructure, {"name": f"{s.name} numerical", **(s.numerical or {})}, where, problems
+        Substructure,
+        {"name": f"{s.name} numerical", **(s.options.numerical or {})},
+        where,
+        problems,
     )
     if entry is None:
         return None
@@ -144,16 +147,17 @@ def semm_parts(
 
     Returns None when there were problems (appended with key paths).
     """
-    missing = [key for key in ("numerical", "experimental") if getattr(s, key) is None]
+    o: SemmModelOptions = s.options
+    missing = [key for key in ("numerical", "experimental") if getattr(o, key) is None]
     if missing:
         problems.append(
             f"{where}: model = 'semm' needs {' and '.join(missing)} (numerical = "
             "{model = ..., ...}, experimental = {file = ..., ...})"
         )
         return None
-    assert s.experimental is not None  # missing is empty
+    assert o.experimental is not None  # missing is empty
     numerical = _numerical(s, config, parameters, f"{where}.numerical", problems)
-    source = parse(FileSource, dict(s.experimental), f"{where}.experimental", problems)
+    source = parse(FileSource, dict(o.experimental), f"{where}.experimental", problems)
     found = (
         None if source is None else read_source(source, config, f"{where}.experimental", problems)
     )
@@ -211,21 +215,21 @@ def semm_substructure(
     if placed is None:
         return None
     try:
-        truncation = _truncation(s.semm)
+        truncation = _truncation(s.options.semm)
     except PipelineError as err:
         problems.append(f"{where}.semm: {err}")
         return None
     try:
         numerical = parts.module.frf(frequency)
-        experimental = _measurement(placed.receptance, s.semm)
+        experimental = _measurement(placed.receptance, s.options.semm)
         options: _MixOptions = {
-            "variant": cast(Variant, s.semm.variant),  # one of SEMM_VARIANTS
-            "extra": s.semm.extra,
+            "variant": cast(Variant, s.options.semm.variant),  # one of SEMM_VARIANTS
+            "extra": s.options.semm.extra,
             "truncation": truncation,
         }
         hybrid = semm(numerical, experimental, name=s.name, **options)
         consistency = (
-            channel_consistency(numerical, experimental, **options, **_threshold(s.semm))
+            channel_consistency(numerical, experimental, **options, **_threshold(s.options.semm))
             if len(placed.receptance.outputs) >= MIN_CHANNELS
             else None
         )
