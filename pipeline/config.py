@@ -34,8 +34,9 @@ from pipeline.config_models import (
     SemmVariant,
     TorsionalSpring,
 )
-from pipeline.config_parse import documented, parse
+from pipeline.config_parse import documented, parse, sections_of
 from pipeline.config_sections import (
+    ANALYSIS_SECTIONS,
     Compliance,
     ComputeSection,
     CouplingMethod,
@@ -65,6 +66,7 @@ from pipeline.config_sections import (
     TpaRegularisation,
     TpaSection,
     UncertaintySection,
+    analysis_sections,
 )
 from pipeline.config_sources import (
     FileSource,
@@ -111,6 +113,7 @@ __all__ = [
     "TpaRegularisation",
     "TpaSection",
     "JointSection",
+    "ANALYSIS_SECTIONS",
     "FrfKind",
     "VirtualPoints",
     "TimeSource",
@@ -161,9 +164,10 @@ class StudyConfig:
         "substructure with uncertainty)",
         None,
     )
-    tpa: TpaSection | None = documented("blocked-force TPA of an active source (optional)", None)
-    joints: tuple[JointSection, ...] = documented(
-        "joints identified from measured assemblies (optional)", ()
+    analyses: Mapping[str, Any] = sections_of(
+        analysis_sections,
+        "the optional analyses after coupling, each its own section (config_sections."
+        "ANALYSIS_SECTIONS: [tpa], [[joints]])",
     )
     source: Path = field(default=Path("."), metadata={"internal": True})
     document: Mapping[str, Any] = field(
@@ -233,6 +237,9 @@ def describe(config: StudyConfig) -> Mapping[str, Any]:
                 item = getattr(value, f.name)
                 if "keys_of" in f.metadata:  # the model type's keys, in the entry itself
                     table.update(plain(item) if item is not None else {})
+                elif "sections_of" in f.metadata:  # every optional section, None if not given
+                    sections = f.metadata["sections_of"].types()
+                    table.update({key: plain(item.get(key)) for key in sections})
                 elif not f.metadata.get("internal"):
                     table[f.name] = plain(item)
             return table

@@ -148,6 +148,37 @@ class KeysOf:
         return [name for name, cls in self.types().items() if key in {f.name for f in fields(cls)}]
 
 
+@dataclass(frozen=True)
+class Section:
+    """One optional section of a :class:`SectionsOf` table.
+
+    Attributes
+    ----------
+    hint : type hint
+        What the section parses as: a dataclass (``[tpa]``) or a tuple of one (an
+        array of tables, ``[[joints]]``).
+    doc : str
+        Its meaning, for the config reference.
+    """
+
+    hint: Any
+    doc: str
+
+
+@dataclass(frozen=True)
+class SectionsOf:
+    """A field that holds the optional sections of its table that ``types()`` names
+    (``{key: Section}``, looked up whenever a config is parsed), as ``{key: value}``
+    in the table's order, the sections not given left out."""
+
+    types: Callable[[], Mapping[str, Section]]
+
+
+def sections_of(types: Callable[[], Mapping[str, Section]], text: str) -> Any:
+    """A :class:`SectionsOf` field (default: no section) with its documentation."""
+    return field(default_factory=dict, metadata={"doc": text, "sections_of": SectionsOf(types)})
+
+
 def rest_field(fields_of: list[Any]) -> Any:
     """The :class:`KeysOf` field among a dataclass's fields, or None."""
     return next((f for f in fields_of if "keys_of" in f.metadata), None)
@@ -177,6 +208,9 @@ def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> An
     keys_of = rest.metadata["keys_of"] if rest is not None else None
     others = keys_of.dataclass_of(data) if keys_of is not None else None
     names = {f.name for f in own} | ({f.name for f in fields(others)} if others else set())
+    held = next((f for f in own if "sections_of" in f.metadata), None)
+    sections = held.metadata["sections_of"].types() if held is not None else {}
+    names |= set(sections)
     prefix = f"{path}." if path else ""
     # An unknown type is the selector's problem; its keys are not judged against no type.
     untyped = keys_of is not None and others is None and data.get(keys_of.selector) is not None
@@ -186,12 +220,19 @@ def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> An
     before = len(problems)
     values = {}
     for f in own:
-        if f.name in data:
+        if f is held:
+            values[f.name] = {
+                key: parse(section.hint, data[key], prefix + key, problems)
+                for key, section in sections.items()
+                if key in data
+            }
+        elif f.name in data:
             values[f.name] = parse(hints[f.name], data[f.name], prefix + f.name, problems)
         elif f.default is MISSING and f.default_factory is MISSING:
             problems.append(f"{prefix}{f.name}: missing required key ({f.metadata['doc']})")
     if rest is not None and others is not None:
-        mine = {key: value for key, value in data.items() if key not in values and key in names}
+        keys = {f.name for f in fields(others)}
+        mine = {key: value for key, value in data.items() if key in keys}
         values[rest.name] = _parse_dataclass(others, mine, path, problems)
     if len(problems) > before:
         return None

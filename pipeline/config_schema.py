@@ -17,6 +17,7 @@ code parses them later as one of the schema's sections, with the same key checks
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import operator
 import types
@@ -101,34 +102,48 @@ def _public(cls: type) -> list[Any]:
 
 @dataclass(frozen=True)
 class _Field:
-    """A key of a section: its field, the dataclass that declares it, and the model
-    types that take it (empty: every entry of the section)."""
+    """A key of a section: its name, hint, default (TOML text, required), meaning, the
+    class that declares it, and the model types that take it (empty: every entry)."""
 
-    field: Any
+    name: str
+    hint: Any
+    default: tuple[str, bool]
+    doc: str
     owner: type
     users: tuple[str, ...] = ()
 
-    @property
-    def hint(self) -> Any:
-        return typing.get_type_hints(self.owner, include_extras=True)[self.field.name]
+    @classmethod
+    def of(cls, f: Any, owner: type, users: tuple[str, ...] = ()) -> _Field:
+        """The key of a dataclass field."""
+        hint = typing.get_type_hints(owner, include_extras=True)[f.name]
+        doc = str(f.metadata.get("doc", "")).strip()
+        return cls(f.name, hint, _default(f), doc, owner, users)
 
 
 def _keys(cls: type) -> list[_Field]:
-    """The keys a section's table may hold: its own fields, and for a field that takes
-    the rest of the table (a substructure's model-type keys) every type's fields, once
-    each with the types that take it."""
+    """The keys a section's table may hold: its own fields; for a field that takes the
+    rest of the table (a substructure's model-type keys) every type's fields, once each
+    with the types that take it; for a field of optional sections (the analyses), each
+    section."""
     found: list[_Field] = []
     for f in _public(cls):
+        if "sections_of" in f.metadata:
+            sections = f.metadata["sections_of"].types().items()
+            found += [_Field(k, s.hint, ("(not set)", False), s.doc, cls) for k, s in sections]
+            continue
         keys_of = f.metadata.get("keys_of")
         if keys_of is None:
-            found.append(_Field(f, cls))
+            found.append(_Field.of(f, cls))
             continue
         by_name: dict[str, _Field] = {}
         for name, options in keys_of.types().items():
             for inner in _public(options):
                 known = by_name.get(inner.name)
-                users = (*known.users, name) if known else (name,)
-                by_name[inner.name] = _Field(known.field if known else inner, options, users)
+                by_name[inner.name] = (
+                    dataclasses.replace(known, users=(*known.users, name))
+                    if known
+                    else _Field.of(inner, options, (name,))
+                )
         found += by_name.values()
     return found
 
@@ -236,16 +251,16 @@ def walk(root: type = StudyConfig, prefix: str = "") -> Iterator[Key]:
         A table's key comes before the keys inside it.
     """
     for key in _keys(root):
-        f, hint = key.field, key.hint
-        path = f"{prefix}.{f.name}" if prefix else f.name
+        hint = key.hint
+        path = f"{prefix}.{key.name}" if prefix else key.name
         section, array = _table_class(hint)
-        default, required = _default(f)
-        later = PARSED_LATER.get((key.owner, f.name))
+        default, required = key.default
+        later = PARSED_LATER.get((key.owner, key.name))
         if section is not None:
             kind: KeyKind = "array of tables" if array else "table"
         else:
             kind = "open table" if _is_open(hint) else "value"
-        meaning = str(f.metadata.get("doc", "")).strip()
+        meaning = key.doc
         yield Key(
             path + ("[]" if array else ""),
             type_text(hint),
@@ -285,7 +300,7 @@ def section_class(path: str, root: type = StudyConfig) -> type:
     cls = root
     for part in filter(None, path.split(".")):
         name = part.removesuffix("[]")
-        key = next((k for k in _keys(cls) if k.field.name == name), None)
+        key = next((k for k in _keys(cls) if k.name == name), None)
         if key is None:
             raise KeyError(f"{path}: {name!r} is not a key of {cls.__name__}")
         found, _ = _table_class(key.hint)
@@ -306,7 +321,7 @@ def unknown_keys(
     keys are names, not config keys) are not. Values are not checked (the config
     loader does that).
     """
-    known = {k.field.name: k for k in _keys(root)}
+    known = {k.name: k for k in _keys(root)}
     found = []
     for key, value in document.items():
         path = f"{prefix}.{key}" if prefix else key

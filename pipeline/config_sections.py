@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pipeline import choices, registry
-from pipeline.config_parse import OneOf, documented
+from pipeline.config_parse import OneOf, Section, documented
 from pipeline.errors import InvalidOptionError
 from pipeline.timedata import ESTIMATORS, TESTS
 
@@ -407,3 +407,18 @@ class JointSection:
     )
     band_hz: tuple[float, float] | None = documented("fit band, Hz (default: every line)", None)
     mass: bool = documented("also fit a mass M in k = K + j w C - w^2 M", False)
+
+
+#: The optional analyses of a study, each a section of the file (its key, parsed as its
+#: hint) run after coupling by :data:`pipeline.analyses.ANALYSES` under the same key.
+ANALYSIS_SECTIONS: dict[str, Section] = {
+    "tpa": Section(TpaSection, "blocked-force TPA of an active source (optional)"),
+    "joints": Section(
+        tuple[JointSection, ...], "joints identified from measured assemblies (optional)"
+    ),
+}
+
+
+def analysis_sections() -> Mapping[str, Section]:
+    """:data:`ANALYSIS_SECTIONS` as it is now (for the parser)."""
+    return ANALYSIS_SECTIONS

@@ -15,6 +15,7 @@ from typing import Any
 
 import pandas as pd
 
+from pipeline.analyses import analysis_files
 from pipeline.io import run_folder
 
 OUTPUT_FILES = ("report.html", "frf.parquet", "summary.json")
@@ -23,10 +24,11 @@ NOISE_FILE = "noise.parquet"
 #: A sweep writes report.html, summary.json and these (see the README, "Noise studies and
 #: sweeps on a Dask cluster").
 SWEEP_FILE, SWEEP_NOISE_FILE = "sweep.parquet", "sweep_noise.parquet"
-#: Written when the study has a [tpa] section / [[joints]].
-TPA_FILE, JOINTS_FILE = "tpa.parquet", "joints.parquet"
-#: Every file a run of any kind writes.
-RUN_FILES = (*OUTPUT_FILES, NOISE_FILE, SWEEP_FILE, SWEEP_NOISE_FILE, TPA_FILE, JOINTS_FILE)
+
+
+def run_files() -> tuple[str, ...]:
+    """Every file a run of any kind writes (an analysis' table too, :mod:`pipeline.analyses`)."""
+    return (*OUTPUT_FILES, NOISE_FILE, SWEEP_FILE, SWEEP_NOISE_FILE, *analysis_files())
 
 
 @contextmanager
@@ -39,7 +41,7 @@ def timed(timings: dict[str, float], stage: str) -> Iterator[None]:
 
 def existing_outputs(out_dir: Path) -> list[Path]:
     """Output files of a previous run (of any kind) in ``out_dir``."""
-    return run_folder.existing_outputs(out_dir, RUN_FILES)
+    return run_folder.existing_outputs(out_dir, run_files())
 
 
 def refuse_existing(out_dir: Path, overwrite: bool) -> None:
@@ -52,7 +54,7 @@ def refuse_existing(out_dir: Path, overwrite: bool) -> None:
     ConfigError
         Naming the files found and the fix.
     """
-    run_folder.refuse_existing(out_dir, overwrite, RUN_FILES)
+    run_folder.refuse_existing(out_dir, overwrite, run_files())
 
 
 def write_run(
@@ -68,7 +70,7 @@ def write_run(
 
     See :func:`pipeline.io.run_folder.commit_run`: under the folder's lock, every
     file is staged before any is moved into place, so a failure leaves the folder
-    as it was.  Files of :data:`RUN_FILES` that this run does not write (a
+    as it was.  Files of :func:`run_files` that this run does not write (a
     previous run's noise or sweep tables) are removed: they would be stale.
     ``document["timings_s"]`` is set from ``timings`` last, to include the writing.
     """
@@ -86,4 +88,4 @@ def write_run(
         "summary.json": write_summary,
     }
     with timed(timings, "write"):
-        return run_folder.commit_run(out_dir, writers, overwrite=overwrite, names=RUN_FILES)
+        return run_folder.commit_run(out_dir, writers, overwrite=overwrite, names=run_files())

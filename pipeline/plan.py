@@ -14,11 +14,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from pipeline import registry
+from pipeline.analyses import ANALYSES, Setting, plan_analyses
 from pipeline.compute import check_compute
 from pipeline.config import FrequencySection, MatrixOptions
 from pipeline.coupling import Bushing
@@ -40,7 +41,6 @@ from pipeline.plan_reference import (
     refusals,
 )
 from pipeline.sources import Source, study_parameters, study_sources
-from pipeline.tpa.study import JointPlan, TpaPlan, plan_joints, plan_tpa
 from pipeline.uncertainty.setup import UncertaintyPlan, plan_uncertainty
 from pipeline.vpt import PointConsistency
 
@@ -74,10 +74,9 @@ class Plan:
         Consistency of each VP, by the name of the substructure measured through
         them (``vpt``), the measured reference's under
         :data:`pipeline.plan_reference.REFERENCE_VPS`.
-    tpa : TpaPlan or None
-        ``[tpa]``: the in-situ FRF and operational responses, checked.
-    joints : tuple of JointPlan
-        ``[[joints]]``: each joint's measured assembly.
+    analyses : mapping of str to object
+        The inputs of each optional analysis (``[tpa]``, ``[[joints]]``), read and
+        checked, by its section's key (:mod:`pipeline.analyses`).
     """
 
     config: StudyConfig
@@ -95,8 +94,7 @@ class Plan:
     virtual_points: Mapping[str, tuple[PointConsistency, ...]] = dataclasses.field(
         default_factory=dict
     )
-    tpa: TpaPlan | None = None
-    joints: tuple[JointPlan, ...] = ()
+    analyses: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def removed(self) -> tuple[str, ...]:
@@ -394,11 +392,9 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
         if frequency.size
         else None
     )
-    tpa = plan_tpa(config, frequency, dofs, problems) if frequency.size else None
-    joints = (
-        plan_joints(config, frequency, [d for m in built for d in m.dofs], problems)
-        if frequency.size
-        else ()
+    labels = tuple(d for m in built for d in m.dofs)
+    analyses = (
+        plan_analyses(Setting(config, frequency, dofs, labels), problems) if frequency.size else {}
     )
     if len(problems) > before:
         return None
@@ -408,7 +404,7 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
         if isinstance(m, MeasuredSubstructure)
         for path in m.sources
     )
-    files += (tpa.sources if tpa is not None else ()) + tuple(p for j in joints for p in j.sources)
+    files += tuple(p for key, inputs in analyses.items() for p in ANALYSES[key].sources(inputs))
     files += tuple(
         config.resolve(name)
         for s in config.substructures
@@ -430,8 +426,7 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
         files,
         uncertainty,
         virtual_points,
-        tpa,
-        joints,
+        analyses,
     )
 
 

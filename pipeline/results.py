@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import platform
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -17,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import display
+from pipeline.analyses import ANALYSES
 from pipeline.compare import peaks, relative_error
 from pipeline.config import describe
 from pipeline.frf import FRF
@@ -27,7 +29,6 @@ from pipeline.noise.variant_findings import variant_summary
 from pipeline.plan import Plan
 from pipeline.reference import Modes
 from pipeline.semm.substructure import SemmSubstructure
-from pipeline.tpa.study import JointResult, TpaResult
 from pipeline.uncertainty.study import StudyUncertainty
 from pipeline.vpt import consistency_summary
 from pipeline.vpt.layout import LayoutResult
@@ -52,8 +53,7 @@ class StudyResult:
     noise: NoiseStudyResult | None = None
     uncertainty: StudyUncertainty | None = None
     layout_checks: dict[str, LayoutResult] = field(default_factory=dict)
-    tpa: TpaResult | None = None
-    joints: tuple[JointResult, ...] = ()
+    analyses: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def methods(self) -> dict[str, FRF]:
@@ -281,10 +281,8 @@ def summary(result: StudyResult) -> dict[str, Any]:
         document["modal_synthesis"] = truncations(plan)
     if matrix_models(plan):
         document["matrix_models"] = matrix_models(plan)
-    if result.tpa is not None:
-        document["tpa"] = result.tpa.summary()
-    if result.joints:
-        document["joints"] = [joint.summary() for joint in result.joints]
+    for key, found in result.analyses.items():
+        document[key] = ANALYSES[key].summary(found)
     mixed = {s.name: s.summary() for s in plan.substructures if isinstance(s, SemmSubstructure)}
     if mixed:
         document["semm"] = mixed

@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
-import pandas as pd
 
 from pipeline import registry
+from pipeline.analyses import ANALYSES, Coupled
 from pipeline.compare import peaks, relative_error
 from pipeline.compute import Backend, open_backend
 from pipeline.config import StudyConfig, load_config
@@ -28,14 +28,13 @@ from pipeline.models.lumped import LumpedModel
 from pipeline.models.matrices import MatrixModel
 from pipeline.noise.problem import noise_problem
 from pipeline.noise.study import noise_table, run_noise_study
-from pipeline.outputs import JOINTS_FILE, NOISE_FILE, TPA_FILE, refuse_existing, timed, write_run
+from pipeline.outputs import NOISE_FILE, refuse_existing, timed, write_run
 from pipeline.plan import Plan, Source, prepare, reference_methods
 from pipeline.reference import Modes, solve
 from pipeline.reference import modes as assembly_modes
 from pipeline.report.findings import add_findings
 from pipeline.report.validation import build_report
 from pipeline.results import StudyResult, frf_table, summary
-from pipeline.tpa.study import JointResult, run_joints, run_tpa
 from pipeline.uncertainty.study import measure_substructures, study_uncertainty
 from pipeline.vpt.substructure import layout_checks, layout_plans
 
@@ -200,13 +199,11 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
                 backend=backend,
                 chunk_lines=config.compute.chunk_lines,
             )
-    tpa = None
-    joints: tuple[JointResult, ...] = ()
-    if plan.tpa is not None or plan.joints:
-        with timed(timings, "tpa"):
-            if plan.tpa is not None:
-                tpa = run_tpa(plan.tpa, coupled.get(registry.LM_FBS, next(iter(coupled.values()))))
-            joints = run_joints(plan.joints, parts, config.coupling.interfaces)
+    analyses = {}
+    after = Coupled(coupled, parts, tuple(config.coupling.interfaces))
+    for key, inputs in plan.analyses.items():
+        with timed(timings, key):
+            analyses[key] = ANALYSES[key].run(inputs, after)
     return StudyResult(
         plan,
         coupled,
@@ -218,8 +215,7 @@ def run(plan: Plan, *, backend: Backend | None = None) -> StudyResult:
         noise,
         uncertainty,
         layouts,
-        tpa,
-        joints,
+        analyses,
     )
 
 
@@ -231,10 +227,7 @@ def write_outputs(result: StudyResult, out_dir: Path, *, overwrite: bool = False
     tables = {"frf.parquet": frf_table(result)}
     if result.noise is not None:
         tables[NOISE_FILE] = noise_table(result.noise)
-    if result.tpa is not None:
-        tables[TPA_FILE] = result.tpa.table()
-    if result.joints:
-        tables[JOINTS_FILE] = pd.concat([j.table() for j in result.joints], ignore_index=True)
+    tables |= {ANALYSES[key].file: ANALYSES[key].table(r) for key, r in result.analyses.items()}
     document = summary(result)
     add_findings(document, result.noise)
     return write_run(out_dir, report_html, tables, document, result.timings, overwrite=overwrite)

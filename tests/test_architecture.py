@@ -294,7 +294,9 @@ def test_the_choice_tables_are_the_implementations():
     import typing
 
     from pipeline import choices
+    from pipeline.analyses import ANALYSES
     from pipeline.config_models import MODEL_TYPES
+    from pipeline.config_sections import ANALYSIS_SECTIONS
     from pipeline.models.half_car import MODULES
     from pipeline.models.matrices import EvaluationName
     from pipeline.modules import BUILDERS
@@ -305,6 +307,7 @@ def test_the_choice_tables_are_the_implementations():
 
     assert tuple(SOLVERS) == choices.REFERENCE_METHODS
     assert tuple(MODULES) == choices.HALF_CAR_MODULES
+    assert set(ANALYSES) == set(ANALYSIS_SECTIONS)  # every analysis is a config section
     # every model type is built: by BUILDERS, as a half-car module, or mixed (SEMM)
     assert set(MODEL_TYPES) == set(BUILDERS) | set(MODULES) | {"semm"}
     assert tuple(MODEL_CLASSES) == choices.NOISE_MODELS

@@ -7,6 +7,9 @@ test only, runs through a whole study.
   ``write_frf`` and a study's ``file =`` source read it.
 - A noise model is its class in :data:`pipeline.noise.models.MODEL_CLASSES`.
 - A report section is its entry in :data:`pipeline.report.validation.SECTIONS`.
+- A config section (an analysis after coupling) is its dataclass in
+  :data:`pipeline.config_sections.ANALYSIS_SECTIONS` and its plan, run, table and
+  summary in :data:`pipeline.analyses.ANALYSES`.
 - A model type is its options dataclass in :data:`pipeline.config_models.MODEL_TYPES`
   and its builder in :data:`pipeline.modules.BUILDERS`.
 
@@ -20,13 +23,24 @@ draws it must equal ``jetmundsen``, which makes the same assumption.
 from __future__ import annotations
 
 import dataclasses
+import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from pipeline import choices, config_models, config_parse, modules, registry
+from pipeline import (
+    analyses,
+    choices,
+    config_models,
+    config_parse,
+    config_sections,
+    modules,
+    registry,
+)
+from pipeline.compare import peaks
 from pipeline.config import NoiseCase, NoiseSection, config_from_document, load_config
 from pipeline.coupling import couple, point_masses
 from pipeline.errors import ConfigError
@@ -273,3 +287,78 @@ def test_a_model_type_is_its_table_entry(dummy_model_type, tmp_path):
         config_from_document(*_floor_document({"model": "chain", "dofs": ["g1"], "mass": 1.0}))
     with pytest.raises(ConfigError, match=r"substructures\[2\]\.mass: must be > 0 kg"):
         run_study(config_from_document(*_floor_document({**chain, "mass": 0.0})))
+
+
+@dataclasses.dataclass(frozen=True)
+class PeaksSection:
+    """``[peaks]``: the resonances of one coupled component."""
+
+    component: tuple[str, str] = config_parse.documented("(output, input) DoFs")
+    prominence_db: float = config_parse.documented("minimum prominence, dB", 3.0)
+
+
+def plan_peaks(section, setting, problems):
+    unknown = [d for d in section.component if d not in setting.dofs]
+    if unknown:
+        problems.append(f"peaks.component: {unknown} are no DoF of the coupled result")
+        return None
+    return section
+
+
+def run_peaks(section, coupled):
+    frf = coupled.assembly
+    found, _ = peaks(
+        frf.frequency, frf.component(*section.component), prominence_db=section.prominence_db
+    )
+    return found
+
+
+@pytest.fixture
+def dummy_section(monkeypatch):
+    """A config section is its entry in ANALYSIS_SECTIONS and its analysis in ANALYSES
+    (and, for a report section, its entry in SECTIONS), for this test only."""
+    monkeypatch.setitem(
+        config_sections.ANALYSIS_SECTIONS, "peaks", config_parse.Section(PeaksSection, "peaks")
+    )
+    monkeypatch.setitem(
+        analyses.ANALYSES,
+        "peaks",
+        analyses.Analysis(
+            plan=plan_peaks,
+            run=run_peaks,
+            table=lambda found: pd.DataFrame({"frequency_hz": found}),
+            summary=lambda found: {"resonances_hz": [round(float(f), 6) for f in found]},
+            sources=lambda section: (),
+            file="peaks.parquet",
+        ),
+    )
+
+    def add_peaks(report, result):
+        if "peaks" in result.analyses:
+            report.section("Resonances")
+            report.add_text(f"{len(result.analyses['peaks'])} resonances.")
+
+    monkeypatch.setattr(validation, "SECTIONS", (*validation.SECTIONS, add_peaks))
+
+
+def test_a_config_section_is_its_table_entry(dummy_section, tmp_path):
+    path = data_path("lumped_chain.toml")
+    document = tomllib.loads(path.read_text())
+    document["peaks"] = {"component": ["e_f", "e_f"]}
+    result = run_study(config_from_document(document, path), out=tmp_path)
+    frf = result.coupled["lm-fbs"]
+    expected, _ = peaks(frf.frequency, frf.component("e_f", "e_f"), prominence_db=3.0)
+    assert expected.size >= 2  # the machine's heave and pitch, at least
+    written = pd.read_parquet(tmp_path / "peaks.parquet")
+    np.testing.assert_array_equal(written["frequency_hz"], expected)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["peaks"]["resonances_hz"] == [round(float(f), 6) for f in expected]
+    assert summary["config"]["peaks"] == {"component": ["e_f", "e_f"], "prominence_db": 3.0}
+    assert f"{expected.size} resonances." in (tmp_path / "report.html").read_text()
+    document["peaks"] = {"component": ["e_f", "e_f"], "prominence": 3.0}
+    with pytest.raises(ConfigError, match=r"peaks\.prominence: unknown key"):
+        config_from_document(document, path)
+    document["peaks"] = {"component": ["e_f", "nowhere"]}
+    with pytest.raises(ConfigError, match=r"peaks\.component: \['nowhere'\] are no DoF"):
+        run_study(config_from_document(document, path))
+    assert "peaks" not in config_from_document(tomllib.loads(path.read_text()), path).analyses

@@ -42,7 +42,7 @@ def test_exact_bench_data_predict_the_targets_of_the_new_assembly(tmp_path):
     result = run_study(pump_config(tmp_path), tmp_path / "run")
     on_frame = rig.build(rig.PUMP, rig.FRAME, merge=rig.PUMP_ON_FRAME)
     truth = rig.operating_accelerations(on_frame, rig.TARGETS)
-    predicted = result.tpa.predicted.stacked
+    predicted = result.analyses["tpa"].predicted.stacked
     assert np.abs(predicted - truth).max() / np.abs(truth).max() < 1e-8
     table = pd.read_parquet(tmp_path / "run" / "tpa.parquet")
     assert list(table.columns) == ["quantity", "case", "frequency_hz", "dof", "real", "imag"]
@@ -96,8 +96,10 @@ def test_the_pump_example_predicts_within_the_issue_bounds():
     """1 % noise on the bench FRFs and responses: dB error of the predicted targets."""
     result = run_study(data_path("tpa_pump.toml"))
     truth = pd.read_csv(data_path("tpa_pump", "true_targets.csv"))
-    predicted = result.tpa.predicted.to_frame().merge(
-        truth, on=["case", "frequency_hz", "output"], suffixes=("", "_true")
+    predicted = (
+        result.analyses["tpa"]
+        .predicted.to_frame()
+        .merge(truth, on=["case", "frequency_hz", "output"], suffixes=("", "_true"))
     )
     db = 20 * np.log10(
         np.hypot(predicted.real, predicted.imag)
@@ -152,11 +154,11 @@ def test_an_exact_assembly_gives_the_bushing_and_it_couples_back(tmp_path):
     coupled = run_study(reuse).coupled["lm-fbs"].select(rig.JOINT_DOFS[:2], rig.JOINT_DOFS[:2])
     target = exact.select(rig.JOINT_DOFS[:2], rig.JOINT_DOFS[:2]).values
     assert np.abs(coupled.values - target).max() / np.abs(target).max() < 1e-6
-    assert result.joints[0].fit.pair == ("13:+Z", "23:+Z")
+    assert result.analyses["joints"][0].fit.pair == ("13:+Z", "23:+Z")
 
 
 def test_the_bushing_example_recovers_the_joint_within_the_issue_bounds():
-    (joint,) = run_study(data_path("joint_bushing.toml")).joints
+    (joint,) = run_study(data_path("joint_bushing.toml")).analyses["joints"]
     assert joint.fit.stiffness_n_per_m == pytest.approx(rig.BUSHING["stiffness"], rel=0.01)
     assert joint.fit.damping_ns_per_m == pytest.approx(rig.BUSHING["damping"], rel=0.02)
 

@@ -346,8 +346,8 @@ SECTIONS: tuple[Callable[[Report, StudyResult], None], ...] = (
         report, result.plan.virtual_points, result.layout_checks
     ),
     lambda report, result: add_semm(report, result.plan.substructures),
-    lambda report, result: add_tpa(report, result.tpa),
-    lambda report, result: add_joints(report, result.joints),
+    lambda report, result: add_tpa(report, result.analyses.get("tpa")),
+    lambda report, result: add_joints(report, result.analyses.get("joints", ())),
     _modes,
     _frf_figures,
     _uncertainty,

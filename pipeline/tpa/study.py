@@ -154,12 +154,13 @@ def _responses(
 
 
 def plan_tpa(
-    config: StudyConfig, frequency: np.ndarray, coupled_dofs: Sequence[str], problems: list[str]
+    section: TpaSection,
+    config: StudyConfig,
+    frequency: np.ndarray,
+    coupled_dofs: Sequence[str],
+    problems: list[str],
 ) -> TpaPlan | None:
-    """``[tpa]`` read and checked (None without one, or with problems, appended)."""
-    section = config.tpa
-    if section is None:
-        return None
+    """``[tpa]`` read and checked (None with problems, appended)."""
     before = len(problems)
     found = _source(section.assembly, config, frequency, "tpa.assembly", problems)
     responses = _responses(section, config, frequency, problems)
@@ -184,12 +185,16 @@ def plan_tpa(
 
 
 def plan_joints(
-    config: StudyConfig, frequency: np.ndarray, labels: Sequence[str], problems: list[str]
+    sections: Sequence[JointSection],
+    config: StudyConfig,
+    frequency: np.ndarray,
+    labels: Sequence[str],
+    problems: list[str],
 ) -> tuple[JointPlan, ...]:
     """Every ``[[joints]]`` entry read and its pair checked against the substructures'
     DoF ``labels``."""
     plans = []
-    for i, section in enumerate(config.joints):
+    for i, section in enumerate(sections):
         where = f"joints[{i}]"
         missing = _missing(section.pair, sorted(labels))
         if missing:
