@@ -23,6 +23,7 @@ import pandas as pd
 from pipeline import registry
 from pipeline.config import StudyConfig
 from pipeline.frf import FRF
+from pipeline.problems import Problems
 from pipeline.tpa.study import TpaResult, plan_joints, plan_tpa, run_joints, run_tpa
 
 
@@ -92,7 +93,7 @@ class Analysis:
         Its table's file name in the run folder.
     """
 
-    plan: Callable[[Any, Setting, list[str]], Any]
+    plan: Callable[[Any, Setting, Problems], Any]
     run: Callable[[Any, Coupled], Any]
     table: Callable[[Any], pd.DataFrame]
     summary: Callable[[Any], Any]
@@ -125,7 +126,7 @@ ANALYSES: dict[str, Analysis] = {
 }
 
 
-def plan_analyses(setting: Setting, problems: list[str]) -> dict[str, Any]:
+def plan_analyses(setting: Setting, problems: Problems) -> dict[str, Any]:
     """The inputs of every analysis the study's file has a section for, by key."""
     planned = {}
     for key, section in setting.config.analyses.items():

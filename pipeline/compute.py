@@ -41,6 +41,7 @@ from tqdm import tqdm
 
 from pipeline.config import ComputeSection
 from pipeline.errors import ComputeError, PipelineError
+from pipeline.problems import Problems
 from pipeline.threads import available_cores
 
 logger = logging.getLogger(__name__)
@@ -90,27 +91,27 @@ class SchedulerSpec:
         raise ValueError(f"{text!r} is not a scheduler; use {SCHEDULER_FORMS}")
 
 
-def check_compute(section: ComputeSection) -> list[str]:
+def check_compute(section: ComputeSection) -> Problems:
     """Every problem of the ``[compute]`` section, each with its key path."""
-    problems = []
+    problems = Problems()
     try:
         SchedulerSpec.parse(section.scheduler)
     except ValueError as err:
-        problems.append(f"compute.scheduler: {err}")
+        problems.add("compute.scheduler", str(err))
     if section.chunk_lines < 0:
-        problems.append(
-            f"compute.chunk_lines: must be >= 0 (0 = from noise.memory_budget_mb), "
-            f"got {section.chunk_lines}"
+        problems.add(
+            "compute.chunk_lines",
+            f"must be >= 0 (0 = from noise.memory_budget_mb), got {section.chunk_lines}",
         )
     if section.threads < 0:
-        problems.append(f"compute.threads: must be >= 0 (0 = every core), got {section.threads}")
+        problems.add("compute.threads", f"must be >= 0 (0 = every core), got {section.threads}")
     if section.retries < 0:
-        problems.append(f"compute.retries: must be >= 0, got {section.retries}")
+        problems.add("compute.retries", f"must be >= 0, got {section.retries}")
     for name in ("connect_timeout_s", "worker_wait_s"):
         if not getattr(section, name) > 0:
-            problems.append(
-                f"compute.{name}: must be a positive number of seconds, got "
-                f"{getattr(section, name)}"
+            problems.add(
+                f"compute.{name}",
+                f"must be a positive number of seconds, got {getattr(section, name)}",
             )
     return problems
 

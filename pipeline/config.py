@@ -80,6 +80,7 @@ from pipeline.config_sources import (
     VirtualPoints,
 )
 from pipeline.errors import ConfigError
+from pipeline.problems import Problems
 
 #: The schema: this module's names and the sections it re-exports.
 __all__ = [
@@ -180,14 +181,14 @@ class StudyConfig:
         return candidate if candidate.is_absolute() else self.source.parent / candidate
 
 
-def _study_name_problems(name: str) -> list[str]:
+def _check_study_name(name: str, problems: Problems) -> None:
     """``study.name`` names the folder reports/<name>/: one path component."""
     if name.strip() in ("", ".", "..") or any(c in name for c in "/\\\0"):
-        return [
-            f"study.name: must be a single folder name (the default output folder is "
-            f"reports/<name>/), without '/', '\\' or '..', not empty; got {name!r}"
-        ]
-    return []
+        problems.add(
+            "study.name",
+            "must be a single folder name (the default output folder is "
+            f"reports/<name>/), without '/', '\\' or '..', not empty; got {name!r}",
+        )
 
 
 def load_config(path: Path | str) -> StudyConfig:
@@ -216,12 +217,12 @@ def config_from_document(document: Mapping[str, Any], path: Path) -> StudyConfig
     ConfigError
         Every schema problem found, each with its key path.
     """
-    problems: list[str] = []
+    problems = Problems()
     config = parse(StudyConfig, document, "", problems)
     if config is not None:
-        problems += _study_name_problems(config.study.name)
+        _check_study_name(config.study.name, problems)
     if problems:
-        raise ConfigError(f"{path}: invalid study config:\n  " + "\n  ".join(problems))
+        raise ConfigError(problems.text(f"{path}: invalid study config:"))
     object.__setattr__(config, "source", Path(path).resolve())
     object.__setattr__(config, "document", document)
     return typing.cast(StudyConfig, config)

@@ -14,6 +14,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from typing import Annotated, Any, Literal
 
+from pipeline.problems import Problem, Problems
+
 
 @dataclass(frozen=True)
 class OneOf:
@@ -43,7 +45,7 @@ def allowed_values(hint: Any) -> tuple[Any, ...] | None:
     return None
 
 
-def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+def parse(cls: type, data: Any, path: str, problems: Problems) -> Any:
     """Convert ``data`` to ``cls`` (a dataclass or type hint), appending problems."""
     if is_dataclass(cls):
         return _parse_dataclass(cls, data, path, problems)
@@ -53,25 +55,25 @@ def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
     allowed = allowed_values(cls)
     if allowed is not None:
         if data not in allowed:
-            problems.append(f"{path}: expected one of {list(allowed)}, got {data!r}")
+            problems.add(path, f"expected one of {list(allowed)}, got {data!r}")
         return data
     if origin is tuple:
         if not isinstance(data, list):
-            problems.append(f"{path}: expected an array, got {type(data).__name__} {data!r}")
+            problems.add(path, f"expected an array, got {type(data).__name__} {data!r}")
             return ()
         if args[-1] is Ellipsis:
             return tuple(
                 parse(args[0], item, f"{path}[{i}]", problems) for i, item in enumerate(data)
             )
         if len(data) != len(args):
-            problems.append(f"{path}: expected {len(args)} items, got {len(data)}: {data!r}")
+            problems.add(path, f"expected {len(args)} items, got {len(data)}: {data!r}")
             return ()
         return tuple(
             parse(a, item, f"{path}[{i}]", problems) for i, (a, item) in enumerate(zip(args, data))
         )
     if origin is dict:
         if not isinstance(data, dict):
-            problems.append(f"{path}: expected a table, got {data!r}")
+            problems.add(path, f"expected a table, got {data!r}")
             return {}
         return {
             key: parse(args[1], value, f"{path}.{key}", problems) for key, value in data.items()
@@ -83,23 +85,20 @@ def parse(cls: type, data: Any, path: str, problems: list[str]) -> Any:
     return _parse_scalar(cls, data, path, problems)
 
 
-def _parse_union(options: list[Any], data: Any, path: str, problems: list[str]) -> Any:
+def _parse_union(options: list[Any], data: Any, path: str, problems: Problems) -> Any:
     """The first alternative that ``data`` parses as; else the first one's problems."""
-    first: list[str] = []
+    first = Problems()
     for option in options:
-        found: list[str] = []
+        found = Problems()
         value = parse(option, data, path, found)
         if not found:
             return value
         first = first or found
-    problems.extend(
-        first
-        if len(options) == 1
-        else [
-            f"{path}: expected one of {[_name(o) for o in options]}, got "
-            f"{type(data).__name__} {data!r}"
-        ]
-    )
+    if len(options) == 1:
+        problems += first
+    else:
+        expected = [_name(o) for o in options]
+        problems.add(path, f"expected one of {expected}, got {type(data).__name__} {data!r}")
     return None
 
 
@@ -112,10 +111,10 @@ def _name(hint: Any) -> str:
     return getattr(hint, "__name__", str(hint))
 
 
-def _parse_scalar(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+def _parse_scalar(cls: type, data: Any, path: str, problems: Problems) -> Any:
     accepted = {float: (int, float), int: (int,), str: (str,), bool: (bool,)}[cls]
     if isinstance(data, bool) and cls is not bool or not isinstance(data, accepted):
-        problems.append(f"{path}: expected {cls.__name__}, got {type(data).__name__} {data!r}")
+        problems.add(path, f"expected {cls.__name__}, got {type(data).__name__} {data!r}")
         return cls()
     return cls(data)
 
@@ -186,20 +185,21 @@ def rest_field(fields_of: list[Any]) -> Any:
 
 def _unknown_key(
     key: str, rest: KeysOf | None, data: Mapping[str, Any], prefix: str, names: set[str]
-) -> str:
+) -> Problem:
     users = rest.users(key) if rest is not None else []
     if rest is not None and users:
         given = data.get(rest.selector)
-        return (
-            f"{prefix}{key}: applies to {rest.selector} = {' | '.join(map(repr, users))}, "
-            f"not to {rest.selector} = {given!r}; remove it"
+        return Problem(
+            prefix + key,
+            f"applies to {rest.selector} = {' | '.join(map(repr, users))}, "
+            f"not to {rest.selector} = {given!r}; remove it",
         )
-    return f"{prefix}{key}: unknown key; allowed keys here: {sorted(names)}"
+    return Problem(prefix + key, f"unknown key; allowed keys here: {sorted(names)}")
 
 
-def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> Any:
+def _parse_dataclass(cls: type, data: Any, path: str, problems: Problems) -> Any:
     if not isinstance(data, dict):
-        problems.append(f"{path or 'config'}: expected a table, got {data!r}")
+        problems.add(path or "config", f"expected a table, got {data!r}")
         return None
     hints = typing.get_type_hints(cls, include_extras=True)
     public = [f for f in fields(cls) if not f.metadata.get("internal")]
@@ -217,26 +217,25 @@ def _parse_dataclass(cls: type, data: Any, path: str, problems: list[str]) -> An
     for key in data:
         if key not in names and not (untyped and keys_of is not None and keys_of.users(key)):
             problems.append(_unknown_key(key, keys_of, data, prefix, names))
-    before = len(problems)
+    found = Problems()  # in the values: the dataclass cannot be made
     values = {}
     for f in own:
         if f is held:
             values[f.name] = {
-                key: parse(section.hint, data[key], prefix + key, problems)
+                key: parse(section.hint, data[key], prefix + key, found)
                 for key, section in sections.items()
                 if key in data
             }
         elif f.name in data:
-            values[f.name] = parse(hints[f.name], data[f.name], prefix + f.name, problems)
+            values[f.name] = parse(hints[f.name], data[f.name], prefix + f.name, found)
         elif f.default is MISSING and f.default_factory is MISSING:
-            problems.append(f"{prefix}{f.name}: missing required key ({f.metadata['doc']})")
+            found.add(prefix + f.name, f"missing required key ({f.metadata['doc']})")
     if rest is not None and others is not None:
         keys = {f.name for f in fields(others)}
         mine = {key: value for key, value in data.items() if key in keys}
-        values[rest.name] = _parse_dataclass(others, mine, path, problems)
-    if len(problems) > before:
-        return None
-    return cls(**values)
+        values[rest.name] = _parse_dataclass(others, mine, path, found)
+    problems += found
+    return None if found else cls(**values)
 
 
 def keys_of(selector: str, types: Callable[[], Mapping[str, type]], text: str) -> Any:

@@ -27,6 +27,7 @@ from pipeline.models.lumped import LumpedModel
 from pipeline.models.matrices import MatrixModel
 from pipeline.models.modal import ModalModel
 from pipeline.modules import Module
+from pipeline.problems import Problems
 
 Source = Module | MeasuredSubstructure
 
@@ -48,7 +49,7 @@ def signed(frfs: Sequence[FRF], config: StudyConfig) -> list[FRF]:
     return [-frf if s.remove else frf for frf, s in zip(frfs, config.substructures)]
 
 
-def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[str]) -> None:
+def check_removal(config: StudyConfig, built: Sequence[Source], problems: Problems) -> None:
     """The removed substructures' problems, each with its key path.
 
     Something must remain; each removed part is attached by a pair that names the
@@ -66,72 +67,81 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: list[s
     if not removed:
         return
     if len(removed) == len(config.substructures):
-        problems.append(
-            "substructures: every substructure has remove = true; keep the one "
-            "they are removed from (remove = false, the default)"
+        problems.add(
+            "substructures",
+            "every substructure has remove = true; keep the one "
+            "they are removed from (remove = false, the default)",
         )
     interfaces = config.coupling.interfaces
     subtracted_dofs = {d for i in removed for d in built[i].dofs}
     for i in removed:
         where, dofs = f"substructures[{i}]", set(built[i].dofs)
         if not any(dofs & set(pair) for pair in interfaces):
-            problems.append(
-                f"{where}.remove: no pair of coupling.interfaces names a DoF of "
+            problems.add(
+                f"{where}.remove",
+                "no pair of coupling.interfaces names a DoF of "
                 f"{config.substructures[i].name!r}; pair the assembly's DoF with "
-                f'its DoF, e.g. ["<assembly DoF>", {built[i].dofs[0]!r}]'
+                f'its DoF, e.g. ["<assembly DoF>", {built[i].dofs[0]!r}]',
             )
         for k, (first, second) in enumerate(interfaces):
             if first in dofs and second not in subtracted_dofs:
-                problems.append(
-                    f"coupling.interfaces[{k}]: {first!r} is a DoF of removed "
+                problems.add(
+                    f"coupling.interfaces[{k}]",
+                    f"{first!r} is a DoF of removed "
                     f"{where}; name the assembly's DoF first: "
-                    f"[{second!r}, {first!r}] (the result keeps the first label)"
+                    f"[{second!r}, {first!r}] (the result keeps the first label)",
                 )
         for k, bushing in enumerate(config.coupling.compliance):
             if dofs & set(bushing.pair):
-                problems.append(
-                    f"coupling.compliance[{k}].pair: {list(bushing.pair)} joins "
+                problems.add(
+                    f"coupling.compliance[{k}].pair",
+                    f"{list(bushing.pair)} joins "
                     f"removed {where}; a bushing is added, not subtracted: model "
-                    "it inside the removed substructure, or remove the table"
+                    "it inside the removed substructure, or remove the table",
                 )
     for j, s in enumerate(config.substructures):
         if s.uncertainty is not None:
-            problems.append(
-                f"substructures[{j}].uncertainty: a study that removes "
+            problems.add(
+                f"substructures[{j}].uncertainty",
+                "a study that removes "
                 f"substructures[{removed[0]}] propagates no uncertainty; leave it "
                 "out (pipeline.uncertainty.propagate.decouple_measured propagates "
-                "through decoupling)"
+                "through decoupling)",
             )
     if config.reference is not None and config.reference.model == WHOLE_CAR:
-        problems.append(
-            f"reference.model: {WHOLE_CAR!r} is the whole car, and the study removes "
+        problems.add(
+            "reference.model",
+            f"{WHOLE_CAR!r} is the whole car, and the study removes "
             f"substructures[{removed[0]}] from it; give reference.file (what "
-            "remains, measured or modelled)"
+            "remains, measured or modelled)",
         )
     if config.noise is not None:
-        problems.append(
-            f"noise: a study that removes substructures[{removed[0]}] has no noise "
+        problems.add(
+            "noise",
+            f"a study that removes substructures[{removed[0]}] has no noise "
             "study (its Monte Carlo draws perturb coupled substructures); remove "
-            "the [noise] section"
+            "the [noise] section",
         )
     for j, s in enumerate(config.substructures):
         if s.vpt is not None and s.vpt.layout_check is not None:
-            problems.append(
-                f"substructures[{j}].vpt.layout_check: a study that removes "
+            problems.add(
+                f"substructures[{j}].vpt.layout_check",
+                "a study that removes "
                 f"substructures[{removed[0]}] has no layout check (its trials "
-                "couple, they do not decouple); remove layout_check"
+                "couple, they do not decouple); remove layout_check",
             )
 
 
-def subtracted(model: Module, where: str, problems: list[str]) -> LumpedModel | MatrixModel | None:
+def subtracted(model: Module, where: str, problems: Problems) -> LumpedModel | MatrixModel | None:
     """A removed analytic substructure as it enters the assembled truth: -M, -C, -K.
 
     A modal substructure (modal coordinates) is refused, with ``where`` in the message.
     """
     if isinstance(model, ModalModel):
-        problems.append(
-            f"reference.model: 'assembled' cannot subtract the modal "
-            f"{where}; give reference.file (e.g. the remaining part's FRF)"
+        problems.add(
+            "reference.model",
+            "'assembled' cannot subtract the modal "
+            f"{where}; give reference.file (e.g. the remaining part's FRF)",
         )
         return None
     if isinstance(model, MatrixModel):

@@ -29,6 +29,7 @@ from pipeline.io import csv, read_time
 from pipeline.io.commands import option_names, toml_option
 from pipeline.io.common import AXIS_RTOL
 from pipeline.io.formats import format_of
+from pipeline.problems import Problems
 
 _SIMPLE = (str, int, float, bool, type(None))
 
@@ -79,7 +80,7 @@ def reader_options(
     reader: Callable[..., FRF],
     given: Mapping[str, Any],
     where: str,
-    problems: list[str],
+    problems: Problems,
     *,
     exclude: tuple[str, ...] = (),
 ) -> dict[str, Any]:
@@ -94,8 +95,9 @@ def reader_options(
     options = {}
     for key, value in given.items():
         if key not in allowed:
-            problems.append(
-                f"{where}.{key}: {reader.__name__} has no option {key!r}; its options are {allowed}"
+            problems.add(
+                f"{where}.{key}",
+                f"{reader.__name__} has no option {key!r}; its options are {allowed}",
             )
             continue
         if _is_simple(hints[key]):
@@ -108,7 +110,7 @@ def _options(
     source: FileSource,
     reader: Callable[..., FRF],
     where: str,
-    problems: list[str],
+    problems: Problems,
     exclude: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     given = dict(source.read)
@@ -117,11 +119,12 @@ def _options(
         if value is None:
             continue
         if key in given:
-            problems.append(f"{where}.read.{key}: also given as {where}.{key}; give it once")
+            problems.add(f"{where}.read.{key}", f"also given as {where}.{key}; give it once")
         elif key == "units" and reader is not csv.read_csv:
-            problems.append(
-                f"{where}.units: units = {value!r} applies to CSV files only; UFF "
-                "and Parquet files carry their units"
+            problems.add(
+                f"{where}.units",
+                f"units = {value!r} applies to CSV files only; UFF "
+                "and Parquet files carry their units",
             )
             continue
         given[key] = value
@@ -129,31 +132,31 @@ def _options(
 
 
 def read_source(
-    source: FileSource, config: StudyConfig, where: str, problems: list[str]
+    source: FileSource, config: StudyConfig, where: str, problems: Problems
 ) -> tuple[FRF, tuple[Path, ...]] | None:
     """Read the FRF a ``file`` or ``files`` entry names (or estimate the one a ``time``
     entry's time data gives), relabelled into study labels.
 
     Returns None when there were problems (appended to ``problems`` with key paths).
     """
-    before = len(problems)
     if source.time is not None:
-        found = _estimated(source, config, f"{where}.time", problems)
-        return None if found is None else _relabelled(source, *found, where, problems)
-    if source.files:
-        paths = tuple(config.resolve(name) for name in source.files)
-        options = _options(source, csv.read_csv, where, problems, exclude=("dofs",))
-        key = f"{where}.files"
-    else:
-        paths = (config.resolve(str(source.file)),)
-        try:
-            reader = format_of(paths[0]).read
-        except PipelineError as err:
-            problems.append(f"{where}.file: {err}")
-            return None
-        options = _options(source, reader, where, problems)
-        key = f"{where}.file"
-    if len(problems) > before:
+        estimated = _estimated(source, config, f"{where}.time", problems)
+        return None if estimated is None else _relabelled(source, *estimated, where, problems)
+    with problems.scoped() as found:
+        if source.files:
+            paths = tuple(config.resolve(name) for name in source.files)
+            options = _options(source, csv.read_csv, where, found, exclude=("dofs",))
+            key = f"{where}.files"
+        else:
+            paths = (config.resolve(str(source.file)),)
+            try:
+                reader = format_of(paths[0]).read
+            except PipelineError as err:
+                found.add(f"{where}.file", str(err))
+                return None
+            options = _options(source, reader, where, found)
+            key = f"{where}.file"
+    if found:
         return None
     try:
         if source.files:
@@ -164,7 +167,7 @@ def read_source(
         else:
             frf = format_of(paths[0]).read(paths[0], **options)
     except (PipelineError, TypeError) as err:
-        problems.append(f"{key}: {err}")
+        problems.add(key, str(err))
         return None
     return _relabelled(source, frf, paths, where, problems)
 
@@ -175,15 +178,14 @@ def source_key(source: FileSource) -> str:
 
 
 def _estimated(
-    source: FileSource, config: StudyConfig, key: str, problems: list[str]
+    source: FileSource, config: StudyConfig, key: str, problems: Problems
 ) -> tuple[FRF, tuple[Path, ...]] | None:
     """The FRF a ``time`` entry estimates from its time-data file(s)."""
     spec = source.time
     assert spec is not None  # called for a ``time`` entry
     if (spec.file is None) == (not spec.files):
-        problems.append(
-            f"{key}: give file (one test) or files (one test per excitation), "
-            "not both and not neither"
+        problems.add(
+            key, "give file (one test) or files (one test per excitation), not both and not neither"
         )
         return None
     paths = tuple(config.resolve(name) for name in ((spec.file,) if spec.file else spec.files))
@@ -205,19 +207,19 @@ def _estimated(
             else estimate_columns(tests, excitation, **options)
         )
     except (PipelineError, TypeError) as err:
-        problems.append(f"{key}: {err}")
+        problems.add(key, str(err))
         return None
     return frf, paths
 
 
 def _relabelled(
-    source: FileSource, frf: FRF, paths: tuple[Path, ...], where: str, problems: list[str]
+    source: FileSource, frf: FRF, paths: tuple[Path, ...], where: str, problems: Problems
 ) -> tuple[FRF, tuple[Path, ...]] | None:
     labels = sorted(set(frf.outputs + frf.inputs))
     unknown = sorted(set(source.rename) - set(labels))
     if unknown:
-        problems.append(
-            f"{where}.rename: {paths[0].name} has no DoF {unknown}; its DoFs are {labels}"
+        problems.add(
+            f"{where}.rename", f"{paths[0].name} has no DoF {unknown}; its DoFs are {labels}"
         )
         return None
     return frf.relabel(source.rename), paths
@@ -264,7 +266,7 @@ def measured(
     frequency: np.ndarray,
     resample: bool,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> MeasuredSubstructure | None:
     """A read FRF placed on ``frequency`` and converted to receptance.
 
@@ -273,7 +275,7 @@ def measured(
     try:
         receptance = on_axis(frf, frequency, resample).to_kind("receptance")
     except PipelineError as err:
-        problems.append(f"{where}: {paths[0]}: {err}")
+        problems.add(where, f"{paths[0]}: {err}")
         return None
     named = FRF(
         receptance.frequency,
@@ -289,17 +291,18 @@ def measured(
 
 
 def on_common_dofs(
-    reference: MeasuredSubstructure, dofs: Sequence[str], problems: list[str]
+    reference: MeasuredSubstructure, dofs: Sequence[str], problems: Problems
 ) -> MeasuredSubstructure | None:
     """The measured reference on its outputs and inputs among the coupled ``dofs``."""
     frf = reference.receptance
     outputs = [d for d in frf.outputs if d in dofs]
     inputs = [d for d in frf.inputs if d in dofs]
     if not outputs or not inputs:
-        problems.append(
-            f"reference.common_dofs: the measured assembly shares no output or no "
+        problems.add(
+            "reference.common_dofs",
+            "the measured assembly shares no output or no "
             f"input with the coupled result {list(dofs)}; map its DoFs with "
-            "reference.rename"
+            "reference.rename",
         )
         return None
     return replace(reference, receptance=frf.select(outputs, inputs))

@@ -34,6 +34,7 @@ from pipeline.models.lumped import GROUND, LumpedBuilder, LumpedModel
 from pipeline.models.matrices import Evaluation, MatrixModel
 from pipeline.models.matrix_files import read_dof_table, read_matrices
 from pipeline.models.modal import ModalModel, read_modes_csv
+from pipeline.problems import Problem, Problems
 from pipeline.resources import data_path
 
 Module = LumpedModel | MatrixModel | ModalModel
@@ -69,32 +70,32 @@ def _default(f: Field) -> object:
     return f.default if f.default_factory is MISSING else f.default_factory()
 
 
-def check_keys(substructure: Substructure, where: str, problems: list[str]) -> None:
+def check_keys(substructure: Substructure, where: str, problems: Problems) -> None:
     """Exactly one source; a model entry takes no file keys (the parser already refused
     any other model type's keys)."""
     sources = [key for key in ("model", "file", "files", "time") if getattr(substructure, key)]
     if len(sources) != 1:
-        problems.append(
-            f"{where}: give exactly one of model, file, files and time, got {sources or 'none'}"
+        problems.add(
+            where, f"give exactly one of model, file, files and time, got {sources or 'none'}"
         )
         return
     if substructure.model is None:
         return
     for key in given_keys(substructure):
         if key in FILE_KEYS:
-            problems.append(
-                f"{where}.{key}: applies to file substructures, not to "
-                f"model = {substructure.model!r}; remove it"
+            problems.add(
+                f"{where}.{key}",
+                f"applies to file substructures, not to model = {substructure.model!r}; remove it",
             )
 
 
 def _relabelled(
-    model: Module, rename: Mapping[str, str], where: str, problems: list[str]
+    model: Module, rename: Mapping[str, str], where: str, problems: Problems
 ) -> Module | None:
     unknown = sorted(set(rename) - set(model.dofs))
     if unknown:
-        problems.append(
-            f"{where}.rename: the module has no DoF {unknown}; its DoFs are {list(model.dofs)}"
+        problems.add(
+            f"{where}.rename", f"the module has no DoF {unknown}; its DoFs are {list(model.dofs)}"
         )
         return None
     if isinstance(model, MatrixModel):
@@ -120,11 +121,11 @@ def _relabelled(
     )
 
 
-def _damping_problems(o: Damping, where: str, problems: list[str]) -> None:
+def _damping_problems(o: Damping, where: str, problems: Problems) -> None:
     if o.rayleigh is not None and min(o.rayleigh) < 0:
-        problems.append(f"{where}.rayleigh: alpha and beta must be >= 0, got {list(o.rayleigh)}")
+        problems.add(f"{where}.rayleigh", f"alpha and beta must be >= 0, got {list(o.rayleigh)}")
     if o.loss_factor < 0:
-        problems.append(f"{where}.loss_factor: must be >= 0, got {o.loss_factor}")
+        problems.add(f"{where}.loss_factor", f"must be >= 0, got {o.loss_factor}")
 
 
 def _with_damping(
@@ -142,7 +143,7 @@ def _with_damping(
     return damping, o.loss_factor * stiffness if o.loss_factor else structural
 
 
-def _damped(model: LumpedModel, o: LumpedOptions, where: str, problems: list[str]) -> LumpedModel:
+def _damped(model: LumpedModel, o: LumpedOptions, where: str, problems: Problems) -> LumpedModel:
     """The lumped model with the entry's Rayleigh and structural damping."""
     _damping_problems(o, where, problems)
     damping, structural = _with_damping(
@@ -165,29 +166,38 @@ def _lumped_dofs(o: LumpedOptions) -> list[str]:
 
 
 def build_lumped(
-    name: str, o: LumpedOptions, config: StudyConfig, where: str, problems: list[str]
+    name: str, o: LumpedOptions, config: StudyConfig, where: str, problems: Problems
 ) -> LumpedModel | None:
     """The lumped module of a ``model = "lumped"`` entry."""
     builder = LumpedBuilder(_lumped_dofs(o), name=name)
     if not o.masses and not o.rigid_bars:
-        problems.append(f"{where}.masses: a lumped module needs masses (or rigid_bars)")
-    before = len(problems)
+        problems.add(f"{where}.masses", "a lumped module needs masses (or rigid_bars)")
+    with problems.scoped() as found:
+        _add_elements(builder, o, where, found)
+    if found:
+        return None
+    return _damped(builder.build(), o, where, problems)
+
+
+def _add_elements(builder: LumpedBuilder, o: LumpedOptions, where: str, problems: Problems) -> None:
+    """Every mass, spring, damper, rigid bar and torsional spring of the entry."""
     for dof, mass in o.masses.items():
         if mass < 0:
-            problems.append(f"{where}.masses.{dof}: must be >= 0 kg, got {mass}")
+            problems.add(f"{where}.masses.{dof}", f"must be >= 0 kg, got {mass}")
         builder.mass(dof, mass)
     for key, add in (("springs", builder.spring), ("dampers", builder.damper)):
         for i, (a, b, value) in enumerate(getattr(o, key)):
             if a == GROUND or value < 0 or a == b:
-                problems.append(
-                    f"{where}.{key}[{i}]: need [dof, dof or 'ground', value >= 0] "
-                    f"with two different DoFs, got {[a, b, value]}"
+                problems.add(
+                    f"{where}.{key}[{i}]",
+                    "need [dof, dof or 'ground', value >= 0] "
+                    f"with two different DoFs, got {[a, b, value]}",
                 )
                 continue
             add(a, None if b == GROUND else b, value)
     for i, bar in enumerate(o.rigid_bars):
         if bar.length_front + bar.length_rear <= 0:
-            problems.append(f"{where}.rigid_bars[{i}]: length_front + length_rear must be > 0")
+            problems.add(f"{where}.rigid_bars[{i}]", "length_front + length_rear must be > 0")
             continue
         builder.rigid_bar(
             bar.front,
@@ -199,14 +209,11 @@ def build_lumped(
         )
     for i, spring in enumerate(o.torsional_springs):
         if spring.length <= 0:
-            problems.append(f"{where}.torsional_springs[{i}].length: must be > 0")
+            problems.add(f"{where}.torsional_springs[{i}].length", "must be > 0")
             continue
         builder.torsional_spring(
             spring.front, spring.rear, stiffness=spring.stiffness, length=spring.length
         )
-    if len(problems) > before:
-        return None
-    return _damped(builder.build(), o, where, problems)
 
 
 def _matrix_source(o: MatrixOptions, config: StudyConfig) -> Path | dict[str, Path]:
@@ -232,12 +239,12 @@ def module_files(s: Substructure, config: StudyConfig) -> tuple[Path, ...]:
 
 
 def _matrix_labels(
-    o: MatrixOptions, config: StudyConfig, stored: tuple[str, ...], where: str, problems: list[str]
+    o: MatrixOptions, config: StudyConfig, stored: tuple[str, ...], where: str, problems: Problems
 ) -> tuple[str, ...]:
     """The row labels: ``dofs``, else ``dofs_file``, else those the source holds."""
     if o.dofs and o.dofs_file is not None:
-        problems.append(
-            f"{where}.dofs_file: give the DoF labels either as dofs or in dofs_file, not both"
+        problems.add(
+            f"{where}.dofs_file", "give the DoF labels either as dofs or in dofs_file, not both"
         )
         return ()
     if o.dofs_file is None:
@@ -245,12 +252,12 @@ def _matrix_labels(
     try:
         return read_dof_table(config.resolve(o.dofs_file))
     except PipelineError as err:
-        problems.append(f"{where}.dofs_file: {err}")
+        problems.add(f"{where}.dofs_file", str(err))
         return ()
 
 
 def _evaluation(
-    o: MatrixOptions, config: StudyConfig, n: int, where: str, problems: list[str]
+    o: MatrixOptions, config: StudyConfig, n: int, where: str, problems: Problems
 ) -> Evaluation | None:
     method = o.evaluation
     if method == "auto":
@@ -260,19 +267,21 @@ def _evaluation(
     if method == "modal" and not o.modes and below is None and config.frequency is not None:
         below = AUTO_CUTOFF_FACTOR * config.frequency.stop_hz
     if method == "direct" and (o.modes or o.modes_below_hz is not None):
-        problems.append(
-            f"{where}.evaluation: 'direct' keeps every mode; remove modes and "
-            "modes_below_hz, or use evaluation = 'modal' or 'craig-bampton'"
+        problems.add(
+            f"{where}.evaluation",
+            "'direct' keeps every mode; remove modes and "
+            "modes_below_hz, or use evaluation = 'modal' or 'craig-bampton'",
         )
         return None
     if method != "direct" and not 0 <= o.modes < n:
-        problems.append(
-            f"{where}.modes: must be 0 (the exact direct path) or 1..{n - 1} "
-            f"(modal synthesis needs fewer modes than DoFs), got {o.modes}"
+        problems.add(
+            f"{where}.modes",
+            f"must be 0 (the exact direct path) or 1..{n - 1} "
+            f"(modal synthesis needs fewer modes than DoFs), got {o.modes}",
         )
         return None
     if method != "direct" and not o.modes and (below is None or below <= 0):
-        problems.append(f"{where}.modes: {method} needs modes (a count) or modes_below_hz > 0")
+        problems.add(f"{where}.modes", f"{method} needs modes (a count) or modes_below_hz > 0")
         return None
     return Evaluation(method, o.modes, below, o.residual)
 
@@ -287,43 +296,45 @@ def _asymmetric(matrices: Mapping[str, scipy.sparse.csr_array]) -> list[str]:
 
 
 def build_matrices(
-    name: str, o: MatrixOptions, config: StudyConfig, where: str, problems: list[str]
+    name: str, o: MatrixOptions, config: StudyConfig, where: str, problems: Problems
 ) -> MatrixModel | None:
     """The matrix module of a ``model = "matrices"`` entry (matrices kept sparse)."""
     if o.matrices is None:
-        problems.append(
-            f"{where}.matrices: missing; give an .npz file or {{M = 'M.mtx', K = 'K.mtx'}}"
+        problems.add(
+            f"{where}.matrices", "missing; give an .npz file or {M = 'M.mtx', K = 'K.mtx'}"
         )
         return None
     try:
         matrices, stored, responses = read_matrices(_matrix_source(o, config))
     except PipelineError as err:
-        problems.append(f"{where}.matrices: {err}")
+        problems.add(f"{where}.matrices", str(err))
         return None
-    before = len(problems)
-    dofs = _matrix_labels(o, config, stored, where, problems)
-    if len(problems) > before:
+    with problems.scoped() as found:
+        dofs = _matrix_labels(o, config, stored, where, found)
+    if found:
         return None
     shapes = {name: m.shape for name, m in matrices.items()}
     n = len(dofs)
     if not dofs or any(shape != (n, n) for shape in shapes.values()):
-        problems.append(
-            f"{where}.dofs: need one label per matrix row ({n} given, matrices "
+        problems.add(
+            f"{where}.dofs",
+            f"need one label per matrix row ({n} given, matrices "
             f"{shapes}); give dofs = [...] or dofs_file (or store 'dofs' in the "
-            ".npz)"
+            ".npz)",
         )
         return None
     if len(set(dofs)) != n:
         twice = sorted({d for d in dofs if dofs.count(d) > 1})[:5] if n < 5000 else "some"
-        problems.append(f"{where}.dofs: labels must be unique, {twice} repeat")
+        problems.add(f"{where}.dofs", f"labels must be unique, {twice} repeat")
         return None
     asymmetric = _asymmetric(matrices)
     if asymmetric:
-        problems.append(f"{where}.matrices: {asymmetric} are not symmetric")
+        problems.add(f"{where}.matrices", f"{asymmetric} are not symmetric")
         return None
-    evaluation = _evaluation(o, config, n, where, problems)
-    _damping_problems(o, where, problems)
-    if evaluation is None or len(problems) > before:
+    with problems.scoped() as found:
+        evaluation = _evaluation(o, config, n, where, found)
+        _damping_problems(o, where, found)
+    if evaluation is None or found:
         return None
     mass, stiffness = matrices["M"], matrices["K"]
     damping, structural = _with_damping(
@@ -342,64 +353,67 @@ def build_matrices(
 
 
 def _square(
-    rows: tuple[tuple[float, ...], ...], n: int, key: str, problems: list[str]
+    rows: tuple[tuple[float, ...], ...], n: int, key: str, problems: Problems
 ) -> np.ndarray | None:
     if not rows:
         return None
     matrix = np.array(rows, dtype=object)
     if matrix.shape != (n, n):
-        problems.append(
-            f"{key}: must be a {n} x {n} table (DoFs in shapes order), got "
-            f"{[len(r) for r in rows]} row lengths"
+        problems.add(
+            key,
+            f"must be a {n} x {n} table (DoFs in shapes order), got "
+            f"{[len(r) for r in rows]} row lengths",
         )
         return None
     return matrix.astype(float)
 
 
 def build_modal(
-    name: str, o: ModalOptions, config: StudyConfig, where: str, problems: list[str]
+    name: str, o: ModalOptions, config: StudyConfig, where: str, problems: Problems
 ) -> ModalModel | None:
     """The modal module of a ``model = "modal"`` entry."""
     if o.modes_file is not None:
         if o.frequencies_hz or o.damping_ratios or o.shapes:
-            problems.append(
-                f"{where}.modes_file: give the modes either in modes_file or as "
-                "frequencies_hz, damping_ratios and shapes, not both"
+            problems.add(
+                f"{where}.modes_file",
+                "give the modes either in modes_file or as "
+                "frequencies_hz, damping_ratios and shapes, not both",
             )
             return None
         try:
             dofs, frequencies, ratios, shapes = read_modes_csv(config.resolve(o.modes_file))
         except PipelineError as err:
-            problems.append(f"{where}.modes_file: {err}")
+            problems.add(f"{where}.modes_file", str(err))
             return None
     else:
         dofs = tuple(o.shapes)
         frequencies, ratios = np.array(o.frequencies_hz), np.array(o.damping_ratios)
         n_modes = frequencies.size
         bad = [
-            f"{where}.shapes.{dof}: {len(v)} values, expected one per mode ({n_modes})"
+            Problem(f"{where}.shapes.{dof}", f"{len(v)} values, expected one per mode ({n_modes})")
             for dof, v in o.shapes.items()
             if len(v) != n_modes
         ]
         if not n_modes or not dofs or ratios.size != n_modes or bad:
-            problems.append(
-                f"{where}: a modal module needs frequencies_hz, damping_ratios "
+            problems.add(
+                where,
+                "a modal module needs frequencies_hz, damping_ratios "
                 f"(one per mode) and shapes = {{dof = [one value per mode]}}; got "
                 f"{n_modes} frequencies, {ratios.size} damping ratios, "
-                f"{len(dofs)} DoFs"
+                f"{len(dofs)} DoFs",
             )
-            problems.extend(bad)
+            problems += bad
             return None
         shapes = np.array([o.shapes[dof] for dof in dofs], dtype=float)
     if (frequencies < 0).any() or (ratios < 0).any():
-        problems.append(f"{where}: natural frequencies and damping ratios must be >= 0")
+        problems.add(where, "natural frequencies and damping ratios must be >= 0")
         return None
-    before = len(problems)
-    flexibility = _square(
-        o.residual_flexibility, len(dofs), f"{where}.residual_flexibility", problems
-    )
-    inertia = _square(o.residual_inertia, len(dofs), f"{where}.residual_inertia", problems)
-    if len(problems) > before:
+    with problems.scoped() as found:
+        flexibility = _square(
+            o.residual_flexibility, len(dofs), f"{where}.residual_flexibility", found
+        )
+        inertia = _square(o.residual_inertia, len(dofs), f"{where}.residual_inertia", found)
+    if found:
         return None
     return ModalModel(name, dofs, frequencies, ratios, shapes, flexibility, inertia)
 
@@ -429,7 +443,7 @@ def build_module(
     config: StudyConfig,
     parameters: HalfCarParameters | None,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> Module | None:
     """The analytic module of a substructure entry, relabelled by its ``rename``."""
     assert s.model is not None  # an analytic entry names its model type

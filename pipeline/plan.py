@@ -40,6 +40,7 @@ from pipeline.plan_reference import (
     reference_problems,
     refusals,
 )
+from pipeline.problems import Problems
 from pipeline.sources import Source, study_parameters, study_sources
 from pipeline.uncertainty.setup import UncertaintyPlan, plan_uncertainty
 from pipeline.vpt import PointConsistency
@@ -124,7 +125,7 @@ class Plan:
         }
 
 
-def _check_labels(config: StudyConfig, built: list[Source], problems: list[str]) -> None:
+def _check_labels(config: StudyConfig, built: list[Source], problems: Problems) -> None:
     owner: dict[str, str] = {}
     for model in built:
         for dof in model.dofs:
@@ -138,29 +139,30 @@ def _check_labels(config: StudyConfig, built: list[Source], problems: list[str])
                     )
                     else ""
                 )
-                problems.append(
-                    f"substructures: DoF {dof!r} is in both {owner[dof]!r} and "
+                problems.add(
+                    "substructures",
+                    f"DoF {dof!r} is in both {owner[dof]!r} and "
                     f"{model.name!r}; labels must be disjoint: give one "
-                    f"{vp}a rename ([substructures] rename)"
+                    f"{vp}a rename ([substructures] rename)",
                 )
             owner.setdefault(dof, model.name)
     for i, pair in enumerate(config.coupling.interfaces):
         for dof in pair:
             if dof not in owner:
-                problems.append(
-                    f"coupling.interfaces[{i}]: unknown DoF {dof!r}; "
-                    f"substructure DoFs are {sorted(owner)}"
+                problems.add(
+                    f"coupling.interfaces[{i}]",
+                    f"unknown DoF {dof!r}; substructure DoFs are {sorted(owner)}",
                 )
     pairs = set(config.coupling.interfaces)
     for i, bushing in enumerate(config.coupling.compliance):
         if bushing.pair not in pairs:
-            problems.append(
-                f"coupling.compliance[{i}].pair: {list(bushing.pair)} is not one "
-                "of coupling.interfaces"
+            problems.add(
+                f"coupling.compliance[{i}].pair",
+                f"{list(bushing.pair)} is not one of coupling.interfaces",
             )
 
 
-def _check_regularisation(config: StudyConfig, problems: list[str]) -> None:
+def _check_regularisation(config: StudyConfig, problems: Problems) -> None:
     """``coupling.regularisation``: LM-FBS only, and options the interface solve accepts."""
     options = config.coupling.regularisation
     if options is None:
@@ -168,13 +170,13 @@ def _check_regularisation(config: StudyConfig, problems: list[str]) -> None:
     for method in config.coupling.methods:
         refused = registry.refusal(method, len(config.substructures), regularisation=True)
         if refused:
-            problems.append(f"coupling.regularisation: {refused}")
+            problems.add("coupling.regularisation", str(refused))
     k = len(config.coupling.interfaces)
     found = option_problems(
         options.method, options.rank, options.threshold, options.alpha, options.weights, k, k
     )
     if found:
-        problems.append(f"coupling.regularisation: solve_interface: {'; '.join(found)}")
+        problems.add("coupling.regularisation", f"solve_interface: {'; '.join(found)}")
 
 
 def _kept(config: StudyConfig) -> dict[str, str]:
@@ -261,7 +263,7 @@ def _responses(
     built: list[Source],
     components: tuple[tuple[str, str], ...],
     reference: Sequence[str],
-    problems: list[str],
+    problems: Problems,
 ) -> list[Source]:
     """Each matrix model on the DoFs the study needs: its interface DoFs, the report
     components, the measured reference's DoFs and its ``responses`` list."""
@@ -274,9 +276,9 @@ def _responses(
         listed = responses if isinstance(responses, tuple) else ()
         unknown = sorted(set(listed) - set(getattr(model, "labels", ())))
         if unknown:
-            problems.append(
-                f"substructures[{i}].responses: unknown DoF {unknown[:10]}; give "
-                "DoFs of the matrix model (after its rename)"
+            problems.add(
+                f"substructures[{i}].responses",
+                f"unknown DoF {unknown[:10]}; give DoFs of the matrix model (after its rename)",
             )
         if (
             not isinstance(model, MatrixModel)
@@ -290,9 +292,10 @@ def _responses(
             d for d in model.labels if d in needed or d in listed or kept.get(d, d) in reported
         )
         if not wanted:
-            problems.append(
-                f"substructures[{i}].responses: the study needs none of "
-                f"{model.name!r}'s DoFs (no interface or component); list some"
+            problems.add(
+                f"substructures[{i}].responses",
+                "the study needs none of "
+                f"{model.name!r}'s DoFs (no interface or component); list some",
             )
         restricted.append(model.restricted(wanted))
     return restricted
@@ -302,25 +305,30 @@ def _check_components(
     components: tuple[tuple[str, str], ...],
     sides: tuple[tuple[str, ...], tuple[str, ...]],
     explicit: bool,
-    problems: list[str],
+    problems: Problems,
 ) -> None:
     if not components:
-        problems.append("report.components: none could be chosen; give (output, input) pairs")
+        problems.add("report.components", "none could be chosen; give (output, input) pairs")
     for i, pair in enumerate(components if explicit else ()):
         for dof, side, labels in zip(pair, ("output", "input"), sides):
             if dof not in labels:
-                problems.append(
-                    f"report.components[{i}]: unknown {side} DoF {dof!r}; the "
-                    f"coupled result's {side}s are {list(labels)}"
+                problems.add(
+                    f"report.components[{i}]",
+                    f"unknown {side} DoF {dof!r}; the coupled result's {side}s are {list(labels)}",
                 )
 
 
-def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
+def check_study(config: StudyConfig, problems: Problems) -> Plan | None:
     """The plan of a parsed config, appending every problem found to ``problems``.
 
     Returns None when the plan cannot be built (the problems say why).
     """
-    before = len(problems)
+    with problems.scoped() as found:
+        plan = _plan(config, found)
+    return None if found else plan
+
+
+def _plan(config: StudyConfig, problems: Problems) -> Plan | None:
     parameters, parameters_path = study_parameters(config, problems)
     built, frequency, virtual_points = study_sources(config, parameters, problems)
     if len(built) != len(config.substructures):
@@ -396,7 +404,7 @@ def check_study(config: StudyConfig, problems: list[str]) -> Plan | None:
     analyses = (
         plan_analyses(Setting(config, frequency, dofs, labels), problems) if frequency.size else {}
     )
-    if len(problems) > before:
+    if problems:  # a list of its own (check_study's scope)
         return None
     files = tuple(
         path
@@ -439,8 +447,8 @@ def prepare(config: StudyConfig) -> Plan:
         Listing every problem: parameter set, modules, files, DoF labels,
         interfaces, axis, reference, components, noise, uncertainty.
     """
-    problems: list[str] = []
+    problems = Problems()
     plan = check_study(config, problems)
     if problems or plan is None:
-        raise ConfigError(f"{config.source}: invalid study:\n  " + "\n  ".join(problems))
+        raise ConfigError(problems.text(f"{config.source}: invalid study:"))
     return plan

@@ -29,6 +29,7 @@ from pipeline.models.half_car import MODULES, WHOLE_CAR, HalfCarParameters
 from pipeline.models.matrices import DENSE_MAX_DOFS, MatrixModel
 from pipeline.models.modal import ModalModel
 from pipeline.modules import given_keys, source_kind
+from pipeline.problems import Problems
 from pipeline.vpt import PointConsistency
 from pipeline.vpt.substructure import to_virtual_points
 
@@ -44,31 +45,34 @@ DETERMINANT_MAX_DOFS = 12
 REFERENCE_VPS = "[reference]"
 
 
-def reference_problems(section: ReferenceSection) -> list[str]:
+def reference_problems(section: ReferenceSection) -> Problems:
     """The problems of ``[reference]``'s keys: one source, and keys of that source only."""
-    problems: list[str] = []
+    problems = Problems()
     sources = [key for key in ("model", "file", "files", "time") if getattr(section, key)]
     if len(sources) != 1:
-        problems.append(
-            f"reference: give exactly one of model, file, files and time, got "
+        problems.add(
+            "reference",
+            "give exactly one of model, file, files and time, got "
             f"{sources or 'none'} (or leave [reference] out: then nothing "
-            "validates the coupled results)"
+            "validates the coupled results)",
         )
         return problems
     file_keys = {f.name for f in dataclasses.fields(FileSource)} | {"common_dofs"}
     if section.model is not None:
         for key in sorted(file_keys - {"file", "files"}):
             if getattr(section, key) != getattr(ReferenceSection(), key):
-                problems.append(
-                    f"reference.{key}: applies to a measured reference "
-                    "(reference.file), not to reference.model; remove it"
+                problems.add(
+                    f"reference.{key}",
+                    "applies to a measured reference "
+                    "(reference.file), not to reference.model; remove it",
                 )
     else:
         for key in ("methods", "modal_modes", "evaluation"):
             if getattr(section, key) != getattr(ReferenceSection(), key):
-                problems.append(
-                    f"reference.{key}: applies to reference.model (an analytic "
-                    "reference), not to a measured file; remove it"
+                problems.add(
+                    f"reference.{key}",
+                    "applies to reference.model (an analytic "
+                    "reference), not to a measured file; remove it",
                 )
     return problems
 
@@ -78,7 +82,7 @@ def _assembled(
     section: ReferenceSection,
     built: list[Source],
     dofs: tuple[str, ...],
-    problems: list[str],
+    problems: Problems,
 ) -> AssembledModel | None:
     """The primal assembly of the analytic substructures, removed ones subtracted, on
     the coupled result's ``dofs``."""
@@ -88,11 +92,12 @@ def _assembled(
         if source_kind(s) in ("file", "semm")
     ]
     if files:
-        problems.append(
-            f"reference.model: 'assembled' needs every substructure analytic, but "
+        problems.add(
+            "reference.model",
+            "'assembled' needs every substructure analytic, but "
             f"{', '.join(files)} come(s) from files (or mix in a measurement); give "
             "reference.file (a measured "
-            "assembly) or leave [reference] out"
+            "assembly) or leave [reference] out",
         )
         return None
     residual = [
@@ -101,9 +106,10 @@ def _assembled(
         if isinstance(m, ModalModel) and m.has_residuals
     ]
     if residual:
-        problems.append(
-            f"reference.model: {', '.join(residual)} have residual terms, which have "
-            "no exact assembly; remove them or leave [reference] out"
+        problems.add(
+            "reference.model",
+            f"{', '.join(residual)} have residual terms, which have "
+            "no exact assembly; remove them or leave [reference] out",
         )
         return None
     modal = [f"substructures[{i}]" for i, m in enumerate(built) if isinstance(m, ModalModel)]
@@ -113,11 +119,12 @@ def _assembled(
         if isinstance(m, MatrixModel) and m.n_dof > DENSE_MAX_DOFS
     ]
     if modal and large:
-        problems.append(
-            f"reference.model: 'assembled' of modal models ({', '.join(modal)}) and matrix "
+        problems.add(
+            "reference.model",
+            f"'assembled' of modal models ({', '.join(modal)}) and matrix "
             f"models over {DENSE_MAX_DOFS} DoFs ({', '.join(large)}) is not supported: the "
             "sparse assembly needs physical matrices; give reference.file (a measured "
-            "assembly) or leave [reference] out"
+            "assembly) or leave [reference] out",
         )
         return None
     flexible = {b.pair: Bushing(b.stiffness, b.damping, b.mass) for b in config.coupling.compliance}
@@ -169,24 +176,24 @@ def refusals(truth: AssembledModel, removes: bool) -> dict[str, str]:
 
 
 def _check_methods(
-    section: ReferenceSection, truth: AssembledModel, removes: bool, problems: list[str]
+    section: ReferenceSection, truth: AssembledModel, removes: bool, problems: Problems
 ) -> None:
     if "methods" in given_keys(section):
         refused = refusals(truth, removes)
-        problems += [
-            f"reference.methods: {m} {refused[m]}; remove it (direct always applies)"
-            for m in section.methods
-            if m in refused
-        ]
+        for m in section.methods:
+            if m in refused:
+                problems.add(
+                    "reference.methods", f"{m} {refused[m]}; remove it (direct always applies)"
+                )
     n = len(truth.model.dofs)
     if not 0 <= section.modal_modes <= n:
-        problems.append(f"reference.modal_modes: must be 0 (all) .. {n}, got {section.modal_modes}")
+        problems.add("reference.modal_modes", f"must be 0 (all) .. {n}, got {section.modal_modes}")
 
 
 def measured_reference(
     config: StudyConfig,
     frequency: np.ndarray,
-    problems: list[str],
+    problems: Problems,
     virtual_points: dict[str, tuple[PointConsistency, ...]],
 ) -> MeasuredSubstructure | None:
     """The measured reference (its VP consistency, if it is measured through virtual
@@ -216,7 +223,7 @@ def analytic_reference(
     built: list[Source],
     parameters: HalfCarParameters | None,
     dofs: tuple[str, ...],
-    problems: list[str],
+    problems: Problems,
 ) -> AssembledModel | None:
     """The half-car or the assembled reference, its methods checked."""
     section = config.reference
@@ -238,7 +245,7 @@ def reference_on_dofs(
     reference: MeasuredSubstructure,
     section: ReferenceSection,
     dofs: tuple[str, ...],
-    problems: list[str],
+    problems: Problems,
 ) -> MeasuredSubstructure | None:
     """The measured reference on the coupled result's ``dofs``: as it is when they hold
     its DoFs, else on the common ones (``common_dofs = true``) or a problem."""
@@ -246,10 +253,11 @@ def reference_on_dofs(
     if unknown and section.common_dofs:
         return on_common_dofs(reference, dofs, problems)
     if unknown:
-        problems.append(
-            f"reference.rename: the measured assembly's DoFs {unknown} are "
+        problems.add(
+            "reference.rename",
+            f"the measured assembly's DoFs {unknown} are "
             f"not DoFs of the coupled result {list(dofs)}; map them with "
             "reference.rename, or compare on the common DoFs with "
-            "reference.common_dofs = true"
+            "reference.common_dofs = true",
         )
     return reference

@@ -21,6 +21,7 @@ from pipeline.models.matrices import DENSE_MAX_DOFS, MatrixModel
 from pipeline.models.modal import ModalModel
 from pipeline.models.sparse_solve import Factor
 from pipeline.modules import Module, build_module, check_keys, parameter_file, source_kind
+from pipeline.problems import Problems
 from pipeline.semm.substructure import SemmParts, semm_parts, semm_substructure
 from pipeline.vpt import PointConsistency
 from pipeline.vpt.substructure import to_virtual_points
@@ -29,7 +30,7 @@ Source = Module | MeasuredSubstructure
 
 
 def study_parameters(
-    config: StudyConfig, problems: list[str]
+    config: StudyConfig, problems: Problems
 ) -> tuple[HalfCarParameters | None, Path | None]:
     """The half-car parameter set the study names, when a half-car module uses it."""
     users = [
@@ -42,16 +43,17 @@ def study_parameters(
     if not users:
         return None, None
     if config.study.parameters is None:
-        problems.append(
-            f"study.parameters: missing; {', '.join(users)} use half-car modules, "
-            'which need a parameter set (e.g. parameters = "paper")'
+        problems.add(
+            "study.parameters",
+            f"missing; {', '.join(users)} use half-car modules, "
+            'which need a parameter set (e.g. parameters = "paper")',
         )
         return None, None
     path = parameter_file(config)
     try:
         return HalfCarParameters.from_toml(path, overrides=config.study.overrides), path
     except ConfigError as err:
-        problems.append(f"study.parameters: {err}")
+        problems.add("study.parameters", str(err))
         return None, None
 
 
@@ -71,27 +73,29 @@ def _singular_stiffness(model: Module) -> bool:
     return bool(np.linalg.matrix_rank(lumped.stiffness) < len(lumped.dofs))
 
 
-def _axis(config: StudyConfig, models: list[Module], problems: list[str]) -> np.ndarray:
+def _axis(config: StudyConfig, models: list[Module], problems: Problems) -> np.ndarray:
     axis = config.frequency
     assert axis is not None  # called when the config gives [frequency]
     if axis.lines < 2 or not 0 <= axis.start_hz < axis.stop_hz:
-        problems.append(
-            f"frequency: need 0 <= start_hz < stop_hz and lines >= 2, got "
-            f"start_hz={axis.start_hz}, stop_hz={axis.stop_hz}, lines={axis.lines}"
+        problems.add(
+            "frequency",
+            "need 0 <= start_hz < stop_hz and lines >= 2, got "
+            f"start_hz={axis.start_hz}, stop_hz={axis.stop_hz}, lines={axis.lines}",
         )
         return np.empty(0)
     if axis.start_hz == 0:
         for model in models:
             if _singular_stiffness(model):
-                problems.append(
-                    f"frequency.start_hz: 0 Hz is not allowed because substructure "
+                problems.add(
+                    "frequency.start_hz",
+                    "0 Hz is not allowed because substructure "
                     f"{model.name!r} is free-free (its stiffness matrix is singular: rigid-body "
-                    "modes), so its receptance is infinite at 0 Hz; start above 0, e.g. 0.05"
+                    "modes), so its receptance is infinite at 0 Hz; start above 0, e.g. 0.05",
                 )
     return np.linspace(axis.start_hz, axis.stop_hz, axis.lines)
 
 
-def _file_axis(read: dict[int, FRF], problems: list[str]) -> np.ndarray:
+def _file_axis(read: dict[int, FRF], problems: Problems) -> np.ndarray:
     """The common axis of every file substructure (no ``[frequency]``)."""
     first, axis = next(iter(read.items()), (None, None))
     if axis is None:  # every file failed to read: its problem says why, the axis follows
@@ -101,17 +105,18 @@ def _file_axis(read: dict[int, FRF], problems: list[str]) -> np.ndarray:
             frf.frequency, axis.frequency, rtol=1e-9, atol=0.0
         )
         if not same:
-            problems.append(
-                f"substructures[{i}]: its axis ({frf.frequency.size} lines, "
+            problems.add(
+                f"substructures[{i}]",
+                f"its axis ({frf.frequency.size} lines, "
                 f"{frf.frequency[0]:g}-{frf.frequency[-1]:g} Hz) differs from substructures"
                 f"[{first}]'s ({axis.frequency.size} lines, {axis.frequency[0]:g}-"
-                f"{axis.frequency[-1]:g} Hz); give [frequency] and resample = true"
+                f"{axis.frequency[-1]:g} Hz); give [frequency] and resample = true",
             )
     return axis.frequency
 
 
 def study_sources(
-    config: StudyConfig, parameters: HalfCarParameters | None, problems: list[str]
+    config: StudyConfig, parameters: HalfCarParameters | None, problems: Problems
 ) -> tuple[list[Source], np.ndarray, dict[str, tuple[PointConsistency, ...]]]:
     """Every substructure's model (analytic) or receptance (files, transformed to their
     virtual points where they have ``vpt``), the axis and each VP's consistency."""
@@ -120,9 +125,9 @@ def study_sources(
     mixed: dict[int, SemmParts] = {}
     for i, s in enumerate(config.substructures):
         where = f"substructures[{i}]"
-        before = len(problems)
-        check_keys(s, where, problems)
-        if len(problems) > before:
+        with problems.scoped() as keys:
+            check_keys(s, where, keys)
+        if keys:
             continue
         if source_kind(s) == "file":
             found = read_source(s, config, where, problems)
@@ -140,9 +145,10 @@ def study_sources(
     if config.frequency is not None:
         frequency = _axis(config, [*models.values(), *(p.module for p in mixed.values())], problems)
     elif analytic:
-        problems.append(
-            "frequency: missing; give [frequency] (start_hz, stop_hz, lines): the "
-            "study has analytic substructures"
+        problems.add(
+            "frequency",
+            "missing; give [frequency] (start_hz, stop_hz, lines): the "
+            "study has analytic substructures",
         )
         frequency = np.empty(0)
     else:

@@ -32,6 +32,7 @@ from pipeline.config import StudyConfig, config_from_document
 from pipeline.errors import ConfigError
 from pipeline.outputs import SWEEP_FILE, SWEEP_NOISE_FILE, refuse_existing, write_run
 from pipeline.plan import Plan, check_study
+from pipeline.problems import Problems
 from pipeline.report.findings import add_findings
 from pipeline.report.sweep import build_sweep_report
 from pipeline.study import run
@@ -173,18 +174,18 @@ def _label(parameter: str, index: int, value: float) -> str:
     return f"sweep.values[{index}] ({parameter} = {value:g})"
 
 
-def _check_section(config: StudyConfig) -> list[str]:
+def _check_section(config: StudyConfig) -> Problems:
     sweep = config.sweep
     assert sweep is not None  # a sweep config
-    problems = []
+    problems = Problems()
     if not sweep.values:
-        problems.append("sweep.values: give at least one value")
+        problems.add("sweep.values", "give at least one value")
     if len(set(sweep.values)) != len(sweep.values):
-        problems.append(f"sweep.values: give each value once, got {list(sweep.values)}")
+        problems.add("sweep.values", f"give each value once, got {list(sweep.values)}")
     try:
         point_document(config.document, sweep.parameter, sweep.values[0] if sweep.values else 0.0)
     except ValueError as err:
-        problems.append(f"sweep.parameter: {err}")
+        problems.add("sweep.parameter", str(err))
     return problems
 
 
@@ -203,28 +204,26 @@ def prepare_sweep(config: StudyConfig) -> SweepPlan:
     assert sweep is not None  # a sweep config
     problems = _check_section(config)
     plans: list[Plan | None] = []
-    by_point: list[list[str]] = []
+    by_point: list[Problems] = []
     for value in sweep.values if not problems else ():
-        found: list[str] = []
+        found = Problems()
         try:
             point = config_from_document(
                 point_document(config.document, sweep.parameter, value), config.source
             )
         except (ValueError, ConfigError) as err:
-            found.append(str(err).replace(f"{config.source}: ", "", 1))
+            found.add("", str(err).replace(f"{config.source}: ", "", 1))
         else:
             plans.append(check_study(point, found))
         by_point.append(found)
     shared = set.intersection(*map(set, by_point)) if len(by_point) > 1 else set()
-    problems += sorted(shared)
-    problems += [
-        f"{_label(sweep.parameter, i, value)}: {problem}"
-        for i, (value, found) in enumerate(zip(sweep.values, by_point))
-        for problem in found
-        if problem not in shared
-    ]
+    problems += sorted(shared, key=str)
+    for i, (value, found) in enumerate(zip(sweep.values, by_point)):
+        for problem in found:
+            if problem not in shared:
+                problems.add(_label(sweep.parameter, i, value), str(problem))
     if problems:
-        raise ConfigError(f"{config.source}: invalid sweep:\n  " + "\n  ".join(problems))
+        raise ConfigError(problems.text(f"{config.source}: invalid sweep:"))
     # no problems: every point was planned
     return SweepPlan(config, sweep.parameter, tuple(sweep.values), tuple(cast(list[Plan], plans)))
 

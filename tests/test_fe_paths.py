@@ -451,9 +451,10 @@ def test_memory_problem_refuses_a_model_over_the_available_memory(monkeypatch) -
         (fe.model(name="big"), "responses = 'needed'"),
         (fe.model(name="big", kept=[0, 1]), "evaluation = 'modal'"),
     ):
-        message = memory.memory_problem(model, 2000, "substructures[0]")
-        assert message is not None and "\n" not in message
-        assert message.startswith("substructures[0]: 'big' (150 DoFs")
+        problem = memory.memory_problem(model, 2000, "substructures[0]")
+        assert problem is not None and problem.path == "substructures[0]"
+        message = str(problem)
+        assert "\n" not in message and message.startswith("substructures[0]: 'big' (150 DoFs")
         assert "GiB" in message and fix in message
 
 

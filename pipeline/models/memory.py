@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 from pipeline.models.matrices import DENSE_MAX_DOFS, MatrixModel
+from pipeline.problems import Problem
 
 #: Fill of a sparse LU of FE matrices, as a multiple of the matrix's non-zeros (2-3x
 #: measured on plates with minimum-degree ordering; 3-D solids fill more).
@@ -51,7 +52,7 @@ def estimate_bytes(model: MatrixModel, lines: int) -> int:
     return result + nnz * 12 + factor + vectors
 
 
-def memory_problem(model: MatrixModel, lines: int, where: str) -> str | None:
+def memory_problem(model: MatrixModel, lines: int, where: str) -> Problem | None:
     """A one-line refusal when ``model`` cannot be evaluated in the available memory."""
     need, have = estimate_bytes(model, lines), available_bytes()
     if need <= USABLE_SHARE * have:
@@ -61,8 +62,9 @@ def memory_problem(model: MatrixModel, lines: int, where: str) -> str | None:
         if model.kept is None and model.n_dof > 100
         else "use evaluation = 'modal' (or 'craig-bampton') with fewer modes, or fewer lines"
     )
-    return (
-        f"{where}: {model.name!r} ({model.n_dof} DoFs, {len(model.dofs)} responses, "
+    return Problem(
+        where,
+        f"{model.name!r} ({model.n_dof} DoFs, {len(model.dofs)} responses, "
         f"{lines} lines, {model.evaluation.method}) needs about {need / 2**30:.1f} GiB, "
-        f"{have / 2**30:.1f} GiB are available; {fix}"
+        f"{have / 2**30:.1f} GiB are available; {fix}",
     )

@@ -33,6 +33,7 @@ from pipeline.noise.linear import linear_rel_std
 from pipeline.noise.problem import NoiseProblem, couple_variant, perturbation
 from pipeline.noise.statistics import LevelStatistics
 from pipeline.noise.variants import NONE, Variant, variants_of
+from pipeline.problems import Problems
 
 logger = logging.getLogger(__name__)
 
@@ -99,18 +100,16 @@ def variant_baselines(
     ConfigError
         Listing every variant whose filter or regularisation refuses its parameters.
     """
-    found, problems = {}, []
+    found, problems = {}, Problems()
     for variant in variants:
         try:
             found[variant.name] = baseline(problem, variant, memory_budget_mb)
         except FilterError as err:
-            problems.append(str(err))
+            problems.add("", str(err))
         except InvalidOptionError as err:
-            problems.append(f"{variant.path}.regularisation: {err}")
+            problems.add(f"{variant.path}.regularisation", str(err))
     if problems:
-        raise ConfigError(
-            "noise.variants: cannot run on the clean subsystems:\n  " + "\n  ".join(problems)
-        )
+        raise ConfigError(problems.text("noise.variants: cannot run on the clean subsystems:"))
     return found
 
 

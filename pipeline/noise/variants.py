@@ -34,6 +34,7 @@ from pipeline.config import FrequencySection, NoiseSection, NoiseVariant, Regula
 from pipeline.errors import FilterError
 from pipeline.filters import FILTERS, apply_filter, filter_parameters, last_record
 from pipeline.frf import FRF
+from pipeline.problems import Problems
 
 #: The variant name of unfiltered coupling.
 NONE = "none"
@@ -167,40 +168,42 @@ def variants_of(section: NoiseSection, substructures: Sequence[str]) -> tuple[Va
 
 # ---------------------------------------------------------------- validation
 def _check_variant(
-    variant: NoiseVariant, path: str, substructures: Sequence[str], problems: list[str]
+    variant: NoiseVariant, path: str, substructures: Sequence[str], problems: Problems
 ) -> None:
     if variant.filter is None and variant.regularisation is None:
-        problems.append(
-            f"{path}: give a filter (one of {sorted(FILTERS)}) or a regularisation table (or both)"
+        problems.add(
+            path, f"give a filter (one of {sorted(FILTERS)}) or a regularisation table (or both)"
         )
     if variant.filter is not None and variant.filter not in FILTERS:
-        problems.append(
-            f"{path}.filter: unknown filter {variant.filter!r}; choose one of {sorted(FILTERS)}"
+        problems.add(
+            f"{path}.filter", f"unknown filter {variant.filter!r}; choose one of {sorted(FILTERS)}"
         )
     elif variant.filter is not None:
         known = filter_parameters(variant.filter)
-        problems.extend(
-            f"{path}.parameters.{key}: filter {variant.filter!r} has no parameter "
-            f"{key!r}; its parameters are {list(known)}"
-            for key in variant.parameters
-            if key not in known
-        )
+        for key in variant.parameters:
+            if key not in known:
+                problems.add(
+                    f"{path}.parameters.{key}",
+                    f"filter {variant.filter!r} has no parameter {key!r}; its parameters are "
+                    f"{list(known)}",
+                )
         if "axis" in variant.parameters:
-            problems.append(
-                f"{path}.parameters.axis: a study variant couples on the study's "
-                "axis; remove axis (set [frequency] instead)"
+            problems.add(
+                f"{path}.parameters.axis",
+                "a study variant couples on the study's "
+                "axis; remove axis (set [frequency] instead)",
             )
     if variant.filter is None:
-        problems.extend(
-            f"{path}.{key}: only used with a filter; add {path}.filter or remove {key}"
-            for key in ("parameters", "substructures")
-            if getattr(variant, key)
-        )
+        for key in ("parameters", "substructures"):
+            if getattr(variant, key):
+                problems.add(
+                    f"{path}.{key}", f"only used with a filter; add {path}.filter or remove {key}"
+                )
     for i, name in enumerate(variant.substructures):
         if name not in substructures:
-            problems.append(
-                f"{path}.substructures[{i}]: unknown substructure {name!r}; "
-                f"substructures are {list(substructures)}"
+            problems.add(
+                f"{path}.substructures[{i}]",
+                f"unknown substructure {name!r}; substructures are {list(substructures)}",
             )
 
 
@@ -208,21 +211,23 @@ def _check_comparison(
     section: NoiseSection,
     axis: FrequencySection,
     components: Sequence[tuple[str, str]],
-    problems: list[str],
+    problems: Problems,
 ) -> None:
     comparison = section.comparison
     if comparison.component and tuple(comparison.component) not in components:
-        problems.append(
-            f"noise.comparison.component: {list(comparison.component)} is not one "
+        problems.add(
+            "noise.comparison.component",
+            f"{list(comparison.component)} is not one "
             f"of the components with statistics {[list(c) for c in components]}; "
-            "add it to noise.components (or report.components)"
+            "add it to noise.components (or report.components)",
         )
     if comparison.band_hz is not None:
         low, high = comparison.band_hz
         if not axis.start_hz <= low < high <= axis.stop_hz:
-            problems.append(
-                f"noise.comparison.band_hz: need start_hz <= low < high <= stop_hz "
-                f"({axis.start_hz:g}..{axis.stop_hz:g} Hz), got {[low, high]}"
+            problems.add(
+                "noise.comparison.band_hz",
+                "need start_hz <= low < high <= stop_hz "
+                f"({axis.start_hz:g}..{axis.stop_hz:g} Hz), got {[low, high]}",
             )
 
 
@@ -231,7 +236,7 @@ def check_variants(
     substructures: Sequence[str],
     axis: FrequencySection,
     components: Sequence[tuple[str, str]],
-) -> list[str]:
+) -> Problems:
     """Every problem of ``noise.variants`` and ``noise.comparison``, each with its key path.
 
     Parameters
@@ -248,18 +253,19 @@ def check_variants(
     and :func:`~pipeline.coupling.regularise.solve_interface` themselves, on the
     clean subsystems, before the Monte Carlo starts.
     """
-    problems: list[str] = []
+    problems = Problems()
     labels = [variant.label for variant in section.variants]
     for i, variant in enumerate(section.variants):
         path = f"noise.variants[{i}]"
         if variant.label == NONE:
-            problems.append(
-                f"{path}.name: 'none' names unfiltered coupling, which always "
-                "runs; give the variant another name"
+            problems.add(
+                f"{path}.name",
+                "'none' names unfiltered coupling, which always "
+                "runs; give the variant another name",
             )
         elif variant.label and labels.count(variant.label) > 1:
-            problems.append(
-                f"{path}.name: {variant.label!r} names two variants; give each its own name"
+            problems.add(
+                f"{path}.name", f"{variant.label!r} names two variants; give each its own name"
             )
         _check_variant(variant, path, substructures, problems)
     _check_comparison(section, axis, components, problems)

@@ -30,6 +30,7 @@ from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure, measured, read_source, source_key
 from pipeline.models.half_car import HalfCarParameters
 from pipeline.modules import Module, build_module, check_keys, module_files, source_kind
+from pipeline.problems import Problems
 from pipeline.semm.consistency import MIN_CHANNELS, ConsistencyResult, channel_consistency
 from pipeline.semm.mixing import Variant, semm
 from pipeline.semm.truncation import Truncation, TruncationRule
@@ -111,7 +112,7 @@ def _numerical(
     config: StudyConfig,
     parameters: HalfCarParameters | None,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> tuple[Module, tuple[Path, ...]] | None:
     entry = parse(
         Substructure,
@@ -122,14 +123,14 @@ def _numerical(
     if entry is None:
         return None
     if source_kind(entry) not in NUMERICAL_KINDS:
-        problems.append(
-            f"{where}.model: a numerical model is one of {list(NUMERICAL_KINDS)}, "
-            f"got {entry.model!r}"
+        problems.add(
+            f"{where}.model",
+            f"a numerical model is one of {list(NUMERICAL_KINDS)}, got {entry.model!r}",
         )
         return None
-    before = len(problems)
-    check_keys(entry, where, problems)
-    if len(problems) > before:
+    with problems.scoped() as found:
+        check_keys(entry, where, found)
+    if found:
         return None
     module = build_module(entry, config, parameters, where, problems)
     files = module_files(entry, config)
@@ -141,7 +142,7 @@ def semm_parts(
     config: StudyConfig,
     parameters: HalfCarParameters | None,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> SemmParts | None:
     """Build the numerical module and read the measurement of a SEMM entry.
 
@@ -150,9 +151,10 @@ def semm_parts(
     o: SemmModelOptions = s.options
     missing = [key for key in ("numerical", "experimental") if getattr(o, key) is None]
     if missing:
-        problems.append(
-            f"{where}: model = 'semm' needs {' and '.join(missing)} (numerical = "
-            "{model = ..., ...}, experimental = {file = ..., ...})"
+        problems.add(
+            where,
+            f"model = 'semm' needs {' and '.join(missing)} (numerical = "
+            "{model = ..., ...}, experimental = {file = ..., ...})",
         )
         return None
     assert o.experimental is not None  # missing is empty
@@ -192,7 +194,7 @@ def semm_substructure(
     frequency: np.ndarray,
     config: StudyConfig,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> SemmSubstructure | None:
     """The hybrid of a SEMM entry on ``frequency``, with its channel consistency.
 
@@ -217,7 +219,7 @@ def semm_substructure(
     try:
         truncation = _truncation(s.options.semm)
     except PipelineError as err:
-        problems.append(f"{where}.semm: {err}")
+        problems.add(f"{where}.semm", str(err))
         return None
     try:
         numerical = parts.module.frf(frequency)
@@ -234,7 +236,7 @@ def semm_substructure(
             else None
         )
     except PipelineError as err:
-        problems.append(f"{where}: {err}")
+        problems.add(where, str(err))
         return None
     if consistency is not None and consistency.flagged:
         warnings.warn(

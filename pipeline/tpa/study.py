@@ -31,6 +31,7 @@ from pipeline.frf import FRF
 from pipeline.io.spectra_files import read_spectra
 from pipeline.measured import measured, read_source, source_key
 from pipeline.operational import Spectra
+from pipeline.problems import Problems
 from pipeline.tpa.blocked import BlockedForces, blocked_forces
 from pipeline.tpa.joint_fit import JointFit, fit_joint
 from pipeline.tpa.joints import JointEstimate, identify_joint
@@ -63,7 +64,7 @@ def _source(
     config: StudyConfig,
     frequency: np.ndarray,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> tuple[FRF, tuple[Path, ...]] | None:
     """A source table's FRF as receptance on ``frequency``."""
     source = parse(FileSource, dict(table), where, problems)
@@ -82,19 +83,20 @@ def _missing(labels: Sequence[str], among: Sequence[str]) -> list[str]:
 
 def _channel_problems(
     section: TpaSection, assembly: FRF, responses: Spectra, coupled_dofs: Sequence[str]
-) -> list[str]:
-    problems = []
+) -> Problems:
+    problems = Problems()
     if len(section.indicators) < len(section.interface):
-        problems.append(
-            f"tpa.indicators: {len(section.indicators)} indicator(s) for "
+        problems.add(
+            "tpa.indicators",
+            f"{len(section.indicators)} indicator(s) for "
             f"{len(section.interface)} interface DoFs; give at least as many "
-            "indicators as interface DoFs (more: a least-squares solve)"
+            "indicators as interface DoFs (more: a least-squares solve)",
         )
     shared = sorted(set(section.indicators) & set(section.validation))
     if shared:
-        problems.append(
-            f"tpa.validation: {shared} are indicators too; a validation channel "
-            "is left out of the solve"
+        problems.add(
+            "tpa.validation",
+            f"{shared} are indicators too; a validation channel is left out of the solve",
         )
     channels = section.indicators + section.validation
     for key, labels, among, what in (
@@ -111,26 +113,27 @@ def _channel_problems(
     ):
         missing = _missing(labels, among)
         if missing:
-            problems.append(f"tpa.{key}: {missing} are not among the {what} {list(among)}")
+            problems.add(f"tpa.{key}", f"{missing} are not among the {what} {list(among)}")
     return problems
 
 
 def _responses(
-    section: TpaSection, config: StudyConfig, frequency: np.ndarray, problems: list[str]
+    section: TpaSection, config: StudyConfig, frequency: np.ndarray, problems: Problems
 ) -> tuple[Spectra, Path] | None:
     path = config.resolve(section.responses)
     try:
         spectra = read_spectra(path, **section.responses_read)
     except (PipelineError, TypeError) as err:
-        problems.append(f"tpa.responses: {err}")
+        problems.add("tpa.responses", str(err))
         return None
     lines = np.searchsorted(spectra.frequency, frequency).clip(0, spectra.frequency.size - 1)
     if not np.allclose(spectra.frequency[lines], frequency, rtol=1e-9, atol=0.0):
-        problems.append(
-            f"tpa.responses: {path.name} has {spectra.frequency.size} lines, "
+        problems.add(
+            "tpa.responses",
+            f"{path.name} has {spectra.frequency.size} lines, "
             f"{spectra.frequency[0]:g}-{spectra.frequency[-1]:g} Hz, without the "
             f"study's {frequency.size} lines {frequency[0]:g}-{frequency[-1]:g} "
-            "Hz; set [frequency] to the spectra's lines"
+            "Hz; set [frequency] to the spectra's lines",
         )
         return None
     stacked = spectra.stacked[:, lines]
@@ -158,14 +161,14 @@ def plan_tpa(
     config: StudyConfig,
     frequency: np.ndarray,
     coupled_dofs: Sequence[str],
-    problems: list[str],
+    problems: Problems,
 ) -> TpaPlan | None:
     """``[tpa]`` read and checked (None with problems, appended)."""
-    before = len(problems)
-    found = _source(section.assembly, config, frequency, "tpa.assembly", problems)
+    assembly = _source(section.assembly, config, frequency, "tpa.assembly", problems)
     responses = _responses(section, config, frequency, problems)
-    if found is None or responses is None:
+    if assembly is None or responses is None:
         return None
+    found = Problems()
     try:
         check_options(
             section.regularisation,
@@ -177,11 +180,12 @@ def plan_tpa(
             responses[0].std is not None,
         )
     except PipelineError as err:
-        problems.append(f"tpa.regularisation: {err}")
-    problems += _channel_problems(section, found[0], responses[0], coupled_dofs)
-    if len(problems) > before:
+        found.add("tpa.regularisation", str(err))
+    found += _channel_problems(section, assembly[0], responses[0], coupled_dofs)
+    problems += found
+    if found:
         return None
-    return TpaPlan(section, found[0], responses[0], (*found[1], responses[1]))
+    return TpaPlan(section, assembly[0], responses[0], (*assembly[1], responses[1]))
 
 
 def plan_joints(
@@ -189,7 +193,7 @@ def plan_joints(
     config: StudyConfig,
     frequency: np.ndarray,
     labels: Sequence[str],
-    problems: list[str],
+    problems: Problems,
 ) -> tuple[JointPlan, ...]:
     """Every ``[[joints]]`` entry read and its pair checked against the substructures'
     DoF ``labels``."""
@@ -198,16 +202,17 @@ def plan_joints(
         where = f"joints[{i}]"
         missing = _missing(section.pair, sorted(labels))
         if missing:
-            problems.append(f"{where}.pair: {missing} are no DoF of a substructure")
+            problems.add(f"{where}.pair", f"{missing} are no DoF of a substructure")
         found = _source(section.assembly, config, frequency, f"{where}.assembly", problems)
         if found is not None and not missing:
             absent = _missing(section.pair, found[0].outputs) + _missing(
                 section.pair, found[0].inputs
             )
             if absent:
-                problems.append(
-                    f"{where}.assembly: the measured assembly lacks the joint's "
-                    f"DoFs {sorted(set(absent))} as outputs and inputs"
+                problems.add(
+                    f"{where}.assembly",
+                    "the measured assembly lacks the joint's "
+                    f"DoFs {sorted(set(absent))} as outputs and inputs",
                 )
             else:
                 plans.append(JointPlan(section, found[0], found[1]))

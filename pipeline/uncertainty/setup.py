@@ -40,6 +40,7 @@ from pipeline.frf import FRF
 from pipeline.io import file_format
 from pipeline.measured import MeasuredSubstructure, measured, read_source
 from pipeline.noise.models import TestRig
+from pipeline.problems import Problems
 from pipeline.uncertainty.estimate import MeasuredFRF, from_coherence, from_repeats, from_std
 from pipeline.uncertainty.tables import measured_from_table
 
@@ -86,29 +87,32 @@ class UncertaintyPlan:
     ranking_components: tuple[tuple[str, str], ...]
 
 
-def _check_coupling(config: StudyConfig, dummy_mass: bool, problems: list[str]) -> None:
+def _check_coupling(config: StudyConfig, dummy_mass: bool, problems: Problems) -> None:
     """The uncertainty is propagated through plain lm-fbs coupling of the substructures."""
     coupling = config.coupling
     if registry.LM_FBS not in coupling.methods:
-        problems.append(
-            f"coupling.methods: the uncertainty is propagated through "
-            f"{registry.LM_FBS!r}; add it to {list(coupling.methods)}"
+        problems.add(
+            "coupling.methods",
+            "the uncertainty is propagated through "
+            f"{registry.LM_FBS!r}; add it to {list(coupling.methods)}",
         )
     if coupling.regularisation is not None:
-        problems.append(
-            "coupling.regularisation: the propagated uncertainty is that of the "
+        problems.add(
+            "coupling.regularisation",
+            "the propagated uncertainty is that of the "
             "unregularised interface solve; remove regularisation or the "
-            "substructures' uncertainty"
+            "substructures' uncertainty",
         )
     if dummy_mass:
-        problems.append(
-            "coupling.remove_dummy_mass: the uncertainty is not propagated "
+        problems.add(
+            "coupling.remove_dummy_mass",
+            "the uncertainty is not propagated "
             "through the dummy-mass removal; set remove_dummy_mass = false or "
-            "m_d = 0"
+            "m_d = 0",
         )
 
 
-def _check_keys(given: SubstructureUncertainty, where: str, problems: list[str]) -> None:
+def _check_keys(given: SubstructureUncertainty, where: str, problems: Problems) -> None:
     allowed = SOURCE_KEYS[given.source]
     default = SubstructureUncertainty(given.source)
     for f in dataclasses.fields(given):
@@ -116,9 +120,9 @@ def _check_keys(given: SubstructureUncertainty, where: str, problems: list[str])
             default, f.name
         ):
             users = [s for s, keys in SOURCE_KEYS.items() if f.name in keys]
-            problems.append(
-                f"{where}.{f.name}: applies to source {' and '.join(users)}, "
-                f"not to {given.source!r}; remove it"
+            problems.add(
+                f"{where}.{f.name}",
+                f"applies to source {' and '.join(users)}, not to {given.source!r}; remove it",
             )
 
 
@@ -127,19 +131,21 @@ def _rig(
     model: object,
     frequency: np.ndarray,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> RigSource | None:
     if isinstance(model, MeasuredSubstructure):
-        problems.append(
-            f"{where}.source: 'test-rig' measures an analytic model; this "
-            "substructure comes from files: use coherence, repeats or std"
+        problems.add(
+            f"{where}.source",
+            "'test-rig' measures an analytic model; this "
+            "substructure comes from files: use coherence, repeats or std",
         )
         return None
     missing = [key for key in ("level", "seed") if getattr(given, key) is None]
     if missing:
-        problems.append(
-            f"{where}: source 'test-rig' needs {missing} (sensor noise RMS / "
-            "response RMS, e.g. level = 0.05, and the seed of the measurement)"
+        problems.add(
+            where,
+            f"source 'test-rig' needs {missing} (sensor noise RMS / "
+            "response RMS, e.g. level = 0.05, and the seed of the measurement)",
         )
         return None
     assert given.level is not None and given.seed is not None  # missing is empty
@@ -149,10 +155,11 @@ def _rig(
         and given.averages < 2
         or not 0 <= given.overlap < 1
     ):
-        problems.append(
-            f"{where}: need level > 0, averages >= 2 and 0 <= overlap < 1; got "
+        problems.add(
+            where,
+            "need level > 0, averages >= 2 and 0 <= overlap < 1; got "
             f"level={given.level}, averages={given.averages}, "
-            f"overlap={given.overlap}"
+            f"overlap={given.overlap}",
         )
         return None
     rig = TestRig(
@@ -165,7 +172,7 @@ def _rig(
     try:
         rig.grid(frequency)
     except PipelineError as err:
-        problems.append(f"{where}: {err}")
+        problems.add(where, str(err))
         return None
     return RigSource(rig, given.seed)
 
@@ -175,7 +182,7 @@ def _repeats(
     first: MeasuredSubstructure,
     config: StudyConfig,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> MeasuredFRF | None:
     assert substructure.uncertainty is not None  # _estimate: source 'repeats' given
     runs = [first.receptance]
@@ -195,14 +202,14 @@ def _repeats(
     if len(runs) != len(substructure.uncertainty.files) + 1:
         return None
     if len(runs) < 2:
-        problems.append(
-            f"{where}.files: source 'repeats' needs at least one further file of the same entries"
+        problems.add(
+            f"{where}.files", "source 'repeats' needs at least one further file of the same entries"
         )
         return None
     try:
         return from_repeats(runs)
     except PipelineError as err:
-        problems.append(f"{where}.files: {err}")
+        problems.add(f"{where}.files", str(err))
         return None
 
 
@@ -213,13 +220,14 @@ def _table(path: Path) -> pd.DataFrame:
 
 
 def _given_std(
-    substructure: Substructure, model: MeasuredSubstructure, where: str, problems: list[str]
+    substructure: Substructure, model: MeasuredSubstructure, where: str, problems: Problems
 ) -> MeasuredFRF | None:
     """The ``std`` column of a tidy table, relabelled and converted like the FRF."""
     if substructure.files or substructure.units or "units" in substructure.read:
-        problems.append(
-            f"{where}.source: 'std' reads the std column of one tidy CSV or "
-            "Parquet file in SI units (file = ..., no units)"
+        problems.add(
+            f"{where}.source",
+            "'std' reads the std column of one tidy CSV or "
+            "Parquet file in SI units (file = ..., no units)",
         )
         return None
     try:
@@ -240,7 +248,7 @@ def _given_std(
         )
         std = measured_from_table(in_file, table, model.source).uncertainty.std
     except (PipelineError, KeyError, ValueError) as err:
-        problems.append(f"{where}.source: {model.source}: {err}")
+        problems.add(f"{where}.source", f"{model.source}: {err}")
         return None
     # receptance = file quantity / (j omega)^n: the std scales by |(j omega)^-n|
     in_receptance = np.abs(
@@ -255,22 +263,23 @@ def _estimate(
     config: StudyConfig,
     frequency: np.ndarray,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> Estimate:
     given = substructure.uncertainty
     if given is None:
         return None
-    before = len(problems)
-    _check_keys(given, where, problems)
-    if len(problems) > before:
+    with problems.scoped() as found:
+        _check_keys(given, where, found)
+    if found:
         return None
     if given.source == "test-rig":
         return _rig(given, model, frequency, where, problems)
     if not isinstance(model, MeasuredSubstructure):
-        problems.append(
-            f"{where}.source: {given.source!r} estimates the uncertainty of a "
+        problems.add(
+            f"{where}.source",
+            f"{given.source!r} estimates the uncertainty of a "
             "measured file; an analytic model is exact, or measured by "
-            "source = 'test-rig'"
+            "source = 'test-rig'",
         )
         return None
     if given.source == "repeats":
@@ -283,15 +292,16 @@ def _estimate(
         averages, overlap = estimation["segments"], estimation.get("overlap", 0.0)
         window = estimation.get("window", "boxcar")
     if averages is None:
-        problems.append(
-            f"{where}.averages: missing; source 'coherence' needs the number of "
-            "Welch averages of the measurement (the files do not carry it)"
+        problems.add(
+            f"{where}.averages",
+            "missing; source 'coherence' needs the number of "
+            "Welch averages of the measurement (the files do not carry it)",
         )
         return None
     try:
         return from_coherence(model.receptance, averages, overlap=overlap, window=window)
     except (PipelineError, ValueError) as err:
-        problems.append(f"{where}: {model.source.name}: {err}")
+        problems.add(where, f"{model.source.name}: {err}")
         return None
 
 
@@ -300,39 +310,39 @@ def _check_section(
     estimates: Sequence[Estimate],
     frequency: np.ndarray,
     dofs: tuple[str, ...],
-    problems: list[str],
+    problems: Problems,
 ) -> None:
     for i, pair in enumerate(section.ranking.components):
         unknown = [dof for dof in pair if dof not in dofs]
         if unknown:
-            problems.append(
-                f"uncertainty.ranking.components[{i}]: unknown DoF(s) {unknown}; "
-                f"the coupled result's DoFs are {list(dofs)}"
+            problems.add(
+                f"uncertainty.ranking.components[{i}]",
+                f"unknown DoF(s) {unknown}; the coupled result's DoFs are {list(dofs)}",
             )
     band = section.ranking.band_hz
     if band is not None and not np.any((frequency >= band[0]) & (frequency <= band[1])):
-        problems.append(
-            f"uncertainty.ranking.band_hz: {list(band)} holds no line of the "
-            f"axis {frequency[0]:g}-{frequency[-1]:g} Hz; give [low, high] Hz"
+        problems.add(
+            "uncertainty.ranking.band_hz",
+            f"{list(band)} holds no line of the "
+            f"axis {frequency[0]:g}-{frequency[-1]:g} Hz; give [low, high] Hz",
         )
     if not section.max_relative_std > 0:
-        problems.append(
-            f"uncertainty.max_relative_std: must be > 0, got {section.max_relative_std}"
-        )
+        problems.add("uncertainty.max_relative_std", f"must be > 0, got {section.max_relative_std}")
     coverage = section.coverage
     if coverage is None:
         return
     if coverage.trials < MIN_TRIALS:
-        problems.append(
-            f"uncertainty.coverage.trials: need >= {MIN_TRIALS} simulated tests "
-            f"for a coverage figure, got {coverage.trials}"
+        problems.add(
+            "uncertainty.coverage.trials",
+            f"need >= {MIN_TRIALS} simulated tests for a coverage figure, got {coverage.trials}",
         )
     others = [i for i, e in enumerate(estimates) if isinstance(e, MeasuredFRF)]
     if others:
-        problems.append(
-            f"uncertainty.coverage: the check re-measures the exact substructures "
+        problems.add(
+            "uncertainty.coverage",
+            "the check re-measures the exact substructures "
             f"with the simulated test rig; substructures {others} come from "
-            "files, whose exact FRF is unknown: remove [uncertainty.coverage]"
+            "files, whose exact FRF is unknown: remove [uncertainty.coverage]",
         )
 
 
@@ -343,7 +353,7 @@ def plan_uncertainty(
     dofs: tuple[str, ...],
     components: tuple[tuple[str, str], ...],
     dummy_mass: bool,
-    problems: list[str],
+    problems: Problems,
 ) -> UncertaintyPlan | None:
     """The study's uncertainty settings, or None when it has none (or has problems).
 
@@ -358,32 +368,34 @@ def plan_uncertainty(
         The coupled DoFs and the report's components (the ranking's default).
     dummy_mass : bool
         Whether the coupled results get a dummy-mass removal.
-    problems : list of str
+    problems : Problems
         Appended to, with key paths.
     """
     if all(s.uncertainty is None for s in config.substructures):
         if config.uncertainty is not None:
-            problems.append(
-                "uncertainty: no substructure has an uncertainty; give "
+            problems.add(
+                "uncertainty",
+                "no substructure has an uncertainty; give "
                 "substructures[i].uncertainty = { source = ... } or remove "
-                "[uncertainty]"
+                "[uncertainty]",
             )
         return None
-    before = len(problems)
-    _check_coupling(config, dummy_mass, problems)
-    estimates = tuple(
-        _estimate(s, model, config, frequency, f"substructures[{i}].uncertainty", problems)
-        for i, (s, model) in enumerate(zip(config.substructures, built))
-    )
-    rigs = [i for i, e in enumerate(estimates) if isinstance(e, RigSource)]
-    if rigs and config.noise is not None:
-        problems.append(
-            f"noise: the noise study injects its noise into exact substructures; "
-            f"substructures {rigs} are measured by the simulated test rig "
-            "(source = 'test-rig'): run the noise study in a study of its own"
+    with problems.scoped() as found:
+        _check_coupling(config, dummy_mass, found)
+        estimates = tuple(
+            _estimate(s, model, config, frequency, f"substructures[{i}].uncertainty", found)
+            for i, (s, model) in enumerate(zip(config.substructures, built))
         )
-    section = config.uncertainty or UncertaintySection()
-    _check_section(section, estimates, frequency, dofs, problems)
-    if len(problems) > before:
+        rigs = [i for i, e in enumerate(estimates) if isinstance(e, RigSource)]
+        if rigs and config.noise is not None:
+            found.add(
+                "noise",
+                "the noise study injects its noise into exact substructures; "
+                f"substructures {rigs} are measured by the simulated test rig "
+                "(source = 'test-rig'): run the noise study in a study of its own",
+            )
+        section = config.uncertainty or UncertaintySection()
+        _check_section(section, estimates, frequency, dofs, found)
+    if found:
         return None
     return UncertaintyPlan(estimates, section, section.ranking.components or components)

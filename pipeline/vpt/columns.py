@@ -18,6 +18,8 @@ from collections.abc import Sequence
 
 import pandas as pd
 
+from pipeline.problems import Problems
+
 POSITION = ("Position_1", "Position_2", "Position_3")
 DIRECTION = ("Direction_1", "Direction_2", "Direction_3")
 #: pyFBS's columns of channel, impact and VP tables.
@@ -29,7 +31,7 @@ _HEADERLESS = re.compile(r"^Unnamed: \d+$")
 
 
 def unknown_columns(
-    where: str, table: pd.DataFrame, known: Sequence[str], extra: Sequence[str], problems: list[str]
+    where: str, table: pd.DataFrame, known: Sequence[str], extra: Sequence[str], problems: Problems
 ) -> None:
     """Append one problem per column of ``table`` that is neither known nor declared.
 
@@ -43,7 +45,7 @@ def unknown_columns(
         Its columns (:data:`COLUMNS` and the label column).
     extra : sequence of str
         Columns declared as extra (``extra_columns``): accepted and ignored.
-    problems : list of str
+    problems : Problems
         Appended to.
     """
     allowed = list(dict.fromkeys([*known, *extra]))
@@ -51,11 +53,12 @@ def unknown_columns(
         name = str(column)
         if name in allowed:
             continue
-        problems.append(
-            f"{where}: unknown column {name!r}{_hint(name, known)}; a geometry "
+        problems.add(
+            where,
+            f"unknown column {name!r}{_hint(name, known)}; a geometry "
             f"table has the columns {list(known)} (pyFBS's); rename it, or declare "
             f"it in extra_columns (vpt.extra_columns = [{name!r}]) to keep it "
-            "unread"
+            "unread",
         )
 
 

@@ -52,6 +52,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.errors import IngestError, VirtualPointWarning
+from pipeline.problems import Problems
 from pipeline.vpt.columns import COLUMNS, DIRECTION, POSITION, unknown_columns
 from pipeline.vpt.points import (
     FLEXIBLE,
@@ -129,13 +130,13 @@ def load_geometry(
     ['101:+Z', '102:+Z', '103:+Z']
     """
     point_tables = points if isinstance(points, list) else [points]
-    problems: list[str] = []
+    problems = Problems()
     if (
         isinstance(node_offset, bool)
         or not isinstance(node_offset, int | np.integer)
         or node_offset < 0
     ):
-        problems.append(f"node_offset must be an integer >= 0, got {node_offset!r}")
+        problems.add("", f"node_offset must be an integer >= 0, got {node_offset!r}")
         node_offset = 0
     columns = _Columns(label_column, tuple(extra_columns))
     named = [
@@ -155,7 +156,7 @@ def load_geometry(
         vps,
     )
     if problems:
-        raise IngestError("geometry tables refused:\n  " + "\n  ".join(problems))
+        raise IngestError(problems.text("geometry tables refused:"))
     return geometry
 
 
@@ -166,7 +167,7 @@ class _Columns:
     label: str
     extra: tuple[str, ...]
 
-    def check(self, where: str, table: pd.DataFrame, problems: list[str]) -> None:
+    def check(self, where: str, table: pd.DataFrame, problems: Problems) -> None:
         """Unknown columns of ``table`` (neither pyFBS's, the label's nor declared)."""
         unknown_columns(
             where, table, list(dict.fromkeys([*COLUMNS, self.label])), self.extra, problems
@@ -180,15 +181,15 @@ def _where(source: Table) -> str:
 
 
 def _missing_columns(
-    where: str, table: pd.DataFrame, needed: Sequence[str], problems: list[str]
+    where: str, table: pd.DataFrame, needed: Sequence[str], problems: Problems
 ) -> bool:
     missing = [c for c in needed if c not in table.columns]
     if missing:
-        problems.append(f"{where}: missing columns {missing}; a geometry table has {list(COLUMNS)}")
+        problems.add(where, f"missing columns {missing}; a geometry table has {list(COLUMNS)}")
     return bool(missing)
 
 
-def _grouping(value: object, where: str, problems: list[str]) -> int | None:
+def _grouping(value: object, where: str, problems: Problems) -> int | None:
     if _blank(value):
         return None
     try:
@@ -196,7 +197,7 @@ def _grouping(value: object, where: str, problems: list[str]) -> int | None:
     except (TypeError, ValueError):
         number = np.nan
     if not np.isfinite(number) or number != int(number):
-        problems.append(f"{where}: Grouping must be an integer (or empty), got {value!r}")
+        problems.add(where, f"Grouping must be an integer (or empty), got {value!r}")
         return None
     return int(number)
 
@@ -207,29 +208,29 @@ def _blank(value: object) -> bool:
 
 
 def _vector(
-    row: pd.Series, columns: Sequence[str], where: str, problems: list[str]
+    row: pd.Series, columns: Sequence[str], where: str, problems: Problems
 ) -> np.ndarray | None:
     try:
         vector = row[list(columns)].to_numpy(dtype=np.float64)
     except (TypeError, ValueError):
         vector = np.full(3, np.nan)
     if not np.all(np.isfinite(vector)):
-        problems.append(
-            f"{where}: {'/'.join(columns)} must be finite numbers, got "
-            f"{row[list(columns)].tolist()}"
+        problems.add(
+            where, f"{'/'.join(columns)} must be finite numbers, got {row[list(columns)].tolist()}"
         )
         return None
     return vector
 
 
-def _quantity(value: object, kind: str, where: str, problems: list[str]) -> bool:
+def _quantity(value: object, kind: str, where: str, problems: Problems) -> bool:
     text = "" if _blank(value) else str(value).strip().lower()
     if text in ROTATIONAL:
         return True
     if text not in TRANSLATIONAL:
-        problems.append(
-            f"{where}: Quantity {value!r} is not one of "
-            f"{[q.title() for q in TRANSLATIONAL[1:] + ROTATIONAL]} for a {kind}"
+        problems.add(
+            where,
+            f"Quantity {value!r} is not one of "
+            f"{[q.title() for q in TRANSLATIONAL[1:] + ROTATIONAL]} for a {kind}",
         )
     return False
 
@@ -240,7 +241,7 @@ def _placements(
     columns: _Columns,
     groups: set[int],
     kind: str,
-    problems: list[str],
+    problems: Problems,
 ) -> tuple[Placement, ...]:
     label_column = columns.label
     needed = (label_column, "Grouping", *POSITION, *DIRECTION)
@@ -253,15 +254,15 @@ def _placements(
         here = f"{where}, {kind} row {row_index} ({label_column} {row[label_column]!r})"
         label = str(row[label_column]).strip()
         if label in seen:
-            problems.append(f"{here}: label also on row {seen[label]}; each FRF DoF is one row")
+            problems.add(here, f"label also on row {seen[label]}; each FRF DoF is one row")
         seen[label] = int(cast(int, row_index))
         position = _vector(row, POSITION, here, problems)
         direction = _vector(row, DIRECTION, here, problems)
         rotational = _quantity(row.get("Quantity"), kind, here, problems)
         grouping = _grouping(row["Grouping"], here, problems)
         if direction is not None and np.linalg.norm(direction) == 0.0:
-            problems.append(
-                f"{here}: Direction_1..3 is the zero vector; give the {kind}'s positive direction"
+            problems.add(
+                here, f"Direction_1..3 is the zero vector; give the {kind}'s positive direction"
             )
             direction = None
         if position is None or direction is None:
@@ -281,7 +282,7 @@ def _placements(
 
 
 def _points(
-    tables: Sequence[tuple[str, pd.DataFrame]], columns: _Columns, offset: int, problems: list[str]
+    tables: Sequence[tuple[str, pd.DataFrame]], columns: _Columns, offset: int, problems: Problems
 ) -> tuple[VirtualPoint, ...]:
     rows: dict[int, list[tuple[str, int, pd.Series]]] = {}
     for where, table in tables:
@@ -292,11 +293,10 @@ def _points(
             here = f"{where}, VP row {row_index} (Name {row['Name']!r})"
             grouping = _grouping(row["Grouping"], here, problems)
             if grouping is None:
-                problems.append(f"{here}: a VP row needs its Grouping number")
+                problems.add(here, "a VP row needs its Grouping number")
             elif grouping < 1:
-                problems.append(
-                    f"{here}: Grouping must be >= 1 (it numbers the VP's DoF "
-                    f"labels), got {grouping}"
+                problems.add(
+                    here, f"Grouping must be >= 1 (it numbers the VP's DoF labels), got {grouping}"
                 )
             else:
                 rows.setdefault(grouping, []).append((where, int(cast(int, row_index)), row))
@@ -314,7 +314,7 @@ def _point(
     rows: list[tuple[str, int, pd.Series]],
     offset: int,
     turned: list[tuple[str, int, str, np.ndarray]],
-    problems: list[str],
+    problems: Problems,
 ) -> VirtualPoint | None:
     positions, responses, loads = [], [], []
     for where, row_index, row in rows:
@@ -331,10 +331,11 @@ def _point(
             target = loads if _is_load(row) else responses
             target.append(description)
         else:
-            problems.append(
-                f"{here}: Description {row['Description']!r} is not a VP DoF; "
+            problems.add(
+                here,
+                f"Description {row['Description']!r} is not a VP DoF; "
                 f"use {list(RIGID_RESPONSES)} (responses), {list(RIGID_LOADS)} "
-                f"(loads) or the flexible modes {list(FLEXIBLE)}"
+                f"(loads) or the flexible modes {list(FLEXIBLE)}",
             )
             continue
         given = _turned(row, description)
@@ -343,16 +344,17 @@ def _point(
     for kind, names in (("response", responses), ("load", loads)):
         repeated = sorted({n for n in names if names.count(n) > 1})
         if repeated:
-            problems.append(f"VP {grouping}: {kind} DoFs {repeated} are listed more than once")
+            problems.add(f"VP {grouping}", f"{kind} DoFs {repeated} are listed more than once")
     if not positions:
         return None
     first_where, first = positions[0]
     for here, position in positions[1:]:
         if not np.allclose(position, first, rtol=0.0, atol=1e-12):
-            problems.append(
-                f"{here}: position {position.tolist()} differs from "
+            problems.add(
+                here,
+                f"position {position.tolist()} differs from "
                 f"{first.tolist()} of {first_where}; all rows of a VP share one "
-                "position"
+                "position",
             )
     return VirtualPoint(
         grouping, str(rows[0][2]["Name"]), first, tuple(responses), tuple(loads), offset

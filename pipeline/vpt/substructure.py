@@ -31,6 +31,7 @@ from pipeline.errors import PipelineError
 from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure
 from pipeline.noise.checks import check_test_rig
+from pipeline.problems import Problems
 from pipeline.registry import LM_FBS
 from pipeline.vpt import Geometry, PointConsistency, load_geometry, transform_with
 from pipeline.vpt.layout import (
@@ -57,11 +58,11 @@ class VirtualPointSubstructure(MeasuredSubstructure):
     layout: LayoutPlan | None = None
 
 
-def _table(name: str, config: StudyConfig, key: str, problems: list[str]) -> Path:
+def _table(name: str, config: StudyConfig, key: str, problems: Problems) -> Path:
     """A table's path; a missing file is a problem at ``key``."""
     path = config.resolve(name)
     if not path.is_file():
-        problems.append(f"{key}: no such file {path} (paths are relative to the config)")
+        problems.add(key, f"no such file {path} (paths are relative to the config)")
     return path
 
 
@@ -70,7 +71,7 @@ def to_virtual_points(
     section: VirtualPoints,
     config: StudyConfig,
     where: str,
-    problems: list[str],
+    problems: Problems,
 ) -> tuple[MeasuredSubstructure, tuple[PointConsistency, ...]] | None:
     """A measured substructure transformed to its virtual points, with their consistency.
 
@@ -84,7 +85,7 @@ def to_virtual_points(
         The study (tables are relative to its file).
     where : str
         Key path of ``section`` (``substructures[0].vpt``).
-    problems : list of str
+    problems : Problems
         Appended to, each with its key path.
 
     Returns
@@ -95,20 +96,20 @@ def to_virtual_points(
         among its sources and its layout check's plan; one consistency per VP.
         None when there were problems.
     """
-    before = len(problems)
-    channels = _table(section.channels, config, f"{where}.channels", problems)
-    impacts = _table(section.impacts, config, f"{where}.impacts", problems)
-    if isinstance(section.points, tuple):
-        points: Path | list[Path] = [
-            _table(name, config, f"{where}.points[{i}]", problems)
-            for i, name in enumerate(section.points)
-        ]
-    else:
-        points = _table(section.points, config, f"{where}.points", problems)
-    _check_numbers(section, where, problems)
-    if section.layout_check is not None:
-        _check_options(section.layout_check, f"{where}.layout_check", problems)
-    if len(problems) > before:
+    with problems.scoped() as found:
+        channels = _table(section.channels, config, f"{where}.channels", found)
+        impacts = _table(section.impacts, config, f"{where}.impacts", found)
+        if isinstance(section.points, tuple):
+            points: Path | list[Path] = [
+                _table(name, config, f"{where}.points[{i}]", found)
+                for i, name in enumerate(section.points)
+            ]
+        else:
+            points = _table(section.points, config, f"{where}.points", found)
+        _check_numbers(section, where, found)
+        if section.layout_check is not None:
+            _check_options(section.layout_check, f"{where}.layout_check", found)
+    if found:
         return None
     try:
         geometry = load_geometry(
@@ -129,14 +130,15 @@ def to_virtual_points(
             threshold=section.threshold or None,
         )
     except PipelineError as err:
-        problems.append(f"{where}: {err}")
+        problems.add(where, str(err))
         return None
-    _clashes(geometry, section, config, where, problems)
-    renamed = _renamed(frf, section.rename, f"{where}.rename", problems)
-    layout = None
-    if section.layout_check is not None and renamed is not None:
-        layout = _layout(substructure.receptance, geometry, section, where, problems)
-    if renamed is None or len(problems) > before:
+    with problems.scoped() as found:
+        _clashes(geometry, section, config, where, found)
+        renamed = _renamed(frf, section.rename, f"{where}.rename", found)
+        layout = None
+        if section.layout_check is not None and renamed is not None:
+            layout = _layout(substructure.receptance, geometry, section, where, found)
+    if renamed is None or found:
         return None
     sources = (
         *substructure.sources,
@@ -149,28 +151,29 @@ def to_virtual_points(
     ), consistency
 
 
-def _check_numbers(section: VirtualPoints, where: str, problems: list[str]) -> None:
+def _check_numbers(section: VirtualPoints, where: str, problems: Problems) -> None:
     """The numeric keys: threshold, outlier_limit, misfit_floor and node_offset."""
     if not 0.0 <= section.threshold <= 1.0:
-        problems.append(
-            f"{where}.threshold: must be in [0, 1] (0: never warn), got {section.threshold}"
+        problems.add(
+            f"{where}.threshold", f"must be in [0, 1] (0: never warn), got {section.threshold}"
         )
     if not (section.outlier_limit == 0.0 or section.outlier_limit > 1.0) or not np.isfinite(
         section.outlier_limit
     ):
-        problems.append(
-            f"{where}.outlier_limit: must be > 1 (times the noise level of the "
-            f"other rows; default 3) or 0 (never flag), got {section.outlier_limit}"
+        problems.add(
+            f"{where}.outlier_limit",
+            "must be > 1 (times the noise level of the "
+            f"other rows; default 3) or 0 (never flag), got {section.outlier_limit}",
         )
     if not (np.isfinite(section.misfit_floor) and section.misfit_floor >= 0.0):
-        problems.append(
-            f"{where}.misfit_floor: must be a finite number >= 0 (default 1e-10), "
-            f"got {section.misfit_floor}"
+        problems.add(
+            f"{where}.misfit_floor",
+            f"must be a finite number >= 0 (default 1e-10), got {section.misfit_floor}",
         )
     if section.node_offset < 0:
-        problems.append(
-            f"{where}.node_offset: must be >= 0 (VP n gets node n + node_offset), "
-            f"got {section.node_offset}"
+        problems.add(
+            f"{where}.node_offset",
+            f"must be >= 0 (VP n gets node n + node_offset), got {section.node_offset}",
         )
 
 
@@ -196,7 +199,7 @@ def vp_labels(section: VirtualPoints, config: StudyConfig) -> set[str]:
 
 
 def _clashes(
-    geometry: Geometry, section: VirtualPoints, config: StudyConfig, where: str, problems: list[str]
+    geometry: Geometry, section: VirtualPoints, config: StudyConfig, where: str, problems: Problems
 ) -> None:
     """VP labels of ``section`` that an earlier substructure's VPs have too, with the key
     that separates them."""
@@ -214,12 +217,13 @@ def _clashes(
         if shared:
             offset = _free_offset(geometry, section, theirs)
             first = mine[shared[0]]
-            problems.append(
-                f"{where}: its virtual points {sorted({mine[label] for label in shared})} have "
+            problems.add(
+                where,
+                f"its virtual points {sorted({mine[label] for label in shared})} have "
                 f"the DoF labels {shared[:3]}{' ...' if len(shared) > 3 else ''} of "
                 f"substructures[{j}] ({other.name!r}) too (both number their VPs alike): "
                 f"set {where}.node_offset = {offset} (VP {first} becomes "
-                f"'{first + offset}:+X', ...) and name those labels in coupling.interfaces"
+                f"'{first + offset}:+X', ...) and name those labels in coupling.interfaces",
             )
             return
 
@@ -236,63 +240,64 @@ def _free_offset(geometry: Geometry, section: VirtualPoints, theirs: set[str]) -
     return offset
 
 
-def _renamed(frf: FRF, rename: Mapping[str, str], where: str, problems: list[str]) -> FRF | None:
+def _renamed(frf: FRF, rename: Mapping[str, str], where: str, problems: Problems) -> FRF | None:
     """``frf`` with ``rename`` applied; unknown keys and clashing labels are problems."""
     labels = tuple(dict.fromkeys(frf.outputs + frf.inputs))
     unknown = sorted(set(rename) - set(labels))
     if unknown:
-        problems.append(
-            f"{where}: {unknown} are not DoFs of the transformed FRF; its DoFs are {list(labels)}"
+        problems.add(
+            where, f"{unknown} are not DoFs of the transformed FRF; its DoFs are {list(labels)}"
         )
         return None
     for side in (frf.outputs, frf.inputs):
         new = [rename.get(label, label) for label in side]
         repeated = sorted({label for label in new if new.count(label) > 1})
         if repeated:
-            problems.append(
-                f"{where}: gives {repeated} to more than one DoF; each new label must be unused"
+            problems.add(
+                where, f"gives {repeated} to more than one DoF; each new label must be unused"
             )
             return None
     return frf.relabel(rename)
 
 
-def _check_options(options: LayoutCheck, where: str, problems: list[str]) -> None:
+def _check_options(options: LayoutCheck, where: str, problems: Problems) -> None:
     if where.startswith("reference"):
-        problems.append(
-            f"{where}: applies to substructures (a reference is not coupled); remove it"
-        )
+        problems.add(where, "applies to substructures (a reference is not coupled); remove it")
     if not options.level > 0:
-        problems.append(f"{where}.level: the test-rig noise level must be > 0, got {options.level}")
+        problems.add(f"{where}.level", f"the test-rig noise level must be > 0, got {options.level}")
     if options.trials < 1:
-        problems.append(f"{where}.trials: need >= 1 simulated test, got {options.trials}")
+        problems.add(f"{where}.trials", f"need >= 1 simulated test, got {options.trials}")
     check_test_rig(options.test_rig, f"{where}.test_rig", problems)
 
 
 def _layout(
-    measured: FRF, geometry: Geometry, section: VirtualPoints, where: str, problems: list[str]
+    measured: FRF, geometry: Geometry, section: VirtualPoints, where: str, problems: Problems
 ) -> LayoutPlan | None:
     """The layout check's plan; None (with problems) when there is nothing to compare,
     too much to try or an axis the test rig cannot simulate."""
     counts = subset_count(geometry, section.weights)
-    refused = []
+    refused = Problems()
     if all(n == 1 for n in counts.values()):
-        refused.append(
-            f"{where}.layout_check: every VP has exactly as many channels and "
+        refused.add(
+            f"{where}.layout_check",
+            "every VP has exactly as many channels and "
             "impacts as DoFs, so it is its own minimal layout; add channels or "
-            "impacts, or remove layout_check"
+            "impacts, or remove layout_check",
         )
     many = {side: n for side, n in counts.items() if n > MAX_SUBSETS}
     if many:
-        refused.append(
-            f"{where}.layout_check: the minimal layout tries every subset, and "
+        refused.add(
+            f"{where}.layout_check",
+            "the minimal layout tries every subset, and "
             f"{many} exceed {MAX_SUBSETS}; give fewer rows weight > 0 or remove "
-            "layout_check"
+            "layout_check",
         )
     step = np.diff(measured.frequency)
     if step.size == 0 or not np.allclose(step, step[0], rtol=1e-9, atol=0.0):
-        refused.append(
-            f"{where}.layout_check: the test rig simulates a Welch estimate, "
-            "which needs a uniformly spaced frequency axis"
+        refused.add(
+            f"{where}.layout_check",
+            "the test rig simulates a Welch estimate, "
+            "which needs a uniformly spaced frequency axis",
         )
     problems += refused
     check = section.layout_check

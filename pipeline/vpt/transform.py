@@ -43,6 +43,7 @@ import numpy as np
 
 from pipeline.errors import IngestError
 from pipeline.frf import FRF
+from pipeline.problems import Problems
 from pipeline.vpt.modes import interface_modes, mode_fields, reduction
 from pipeline.vpt.points import FLEXIBLE, Geometry, Placement, VirtualPoint
 
@@ -210,13 +211,13 @@ def transformation(
             points.append(built)
     if problems:
         raise IngestError(
-            f"virtual point transformation of FRF {frf.name!r} refused:\n  " + "\n  ".join(problems)
+            problems.text(f"virtual point transformation of FRF {frf.name!r} refused:")
         )
     return _assembled(frf, tuple(points))
 
 
-def _label_problems(frf: FRF, geometry: Geometry, weights: Mapping[str, float]) -> list[str]:
-    problems = []
+def _label_problems(frf: FRF, geometry: Geometry, weights: Mapping[str, float]) -> Problems:
+    problems = Problems()
     for placements, labels, kind in (
         (geometry.channels, frf.outputs, "channel"),
         (geometry.impacts, frf.inputs, "impact"),
@@ -224,23 +225,25 @@ def _label_problems(frf: FRF, geometry: Geometry, weights: Mapping[str, float]) 
         for p in placements:
             if p.label not in labels:
                 axis = "output" if kind == "channel" else "input"
-                problems.append(
-                    f"{p.source}, {kind} row {p.row} ({p.label!r}): the FRF has "
-                    f"no such {axis}; its {axis}s are {list(labels)}"
+                problems.add(
+                    f"{p.source}, {kind} row {p.row} ({p.label!r})",
+                    f"the FRF has no such {axis}; its {axis}s are {list(labels)}",
                 )
     known = set(frf.outputs) | set(frf.inputs)
     for label, weight in weights.items():
         if label not in known:
-            problems.append(f"weight given for {label!r}, which is no channel or impact of the FRF")
+            problems.add(
+                "", f"weight given for {label!r}, which is no channel or impact of the FRF"
+            )
         elif not (np.isfinite(weight) and weight >= 0):
-            problems.append(f"weight of {label!r} must be a finite number >= 0, got {weight}")
+            problems.add("", f"weight of {label!r} must be a finite number >= 0, got {weight}")
     return problems
 
 
-def _pass_through_problems(frf: FRF, geometry: Geometry, declared: tuple[str, ...]) -> list[str]:
+def _pass_through_problems(frf: FRF, geometry: Geometry, declared: tuple[str, ...]) -> Problems:
     """FRF DoFs in no table row and not declared; declarations that name nothing or a
     row of a VP."""
-    problems = []
+    problems = Problems()
     for placements, labels, kind, axis in (
         (geometry.channels, frf.outputs, "channel", "output"),
         (geometry.impacts, frf.inputs, "impact", "input"),
@@ -249,25 +252,28 @@ def _pass_through_problems(frf: FRF, geometry: Geometry, declared: tuple[str, ..
         missing = [label for label in labels if label not in listed and label not in declared]
         if missing:
             table = placements[0].source if placements else f"the {kind} table"
-            problems.append(
-                f"{table}: the FRF's {axis}s {_few(missing)} have no row in the {kind} table, "
+            problems.add(
+                table,
+                f"the FRF's {axis}s {_few(missing)} have no row in the {kind} table, "
                 f"so no VP would use them and they would pass through unchanged; add their "
                 f"rows (with their VP's Grouping, or an empty Grouping to pass them through), "
                 f"or declare them pass-through: pass_through = {_few(missing)} (vpt.pass_through "
-                "in a study)"
+                "in a study)",
             )
     known = set(frf.outputs) | set(frf.inputs)
     for label in dict.fromkeys(declared):
         if label not in known:
-            problems.append(
+            problems.add(
+                "",
                 f"pass_through names {label!r}, which is no output or input of the "
-                f"FRF {frf.name!r}; remove it"
+                f"FRF {frf.name!r}; remove it",
             )
         for p in (*geometry.channels, *geometry.impacts):
             if p.label == label and p.grouping is not None:
-                problems.append(
+                problems.add(
+                    "",
                     f"pass_through names {label!r}, but {p.source} row {p.row} "
-                    f"groups it into VP {p.grouping}; remove one of them"
+                    f"groups it into VP {p.grouping}; remove one of them",
                 )
     return problems
 
@@ -289,7 +295,7 @@ def _point_transform(
     geometry: Geometry,
     point: VirtualPoint,
     weights: Mapping[str, float],
-    problems: list[str],
+    problems: Problems,
 ) -> PointTransform | None:
     sides = {}
     for axis, names, kind in (
@@ -300,9 +306,10 @@ def _point_transform(
         modes = VirtualPoint.modes(names)
         if any(p.rotational for p in placements) and any(m in FLEXIBLE for m in modes):
             rows = [p.row for p in placements if p.rotational]
-            problems.append(
-                f"VP {point.grouping}: {kind} rows {rows} are rotational; "
-                "flexible interface modes need translational ones"
+            problems.add(
+                f"VP {point.grouping}",
+                f"{kind} rows {rows} are rotational; "
+                "flexible interface modes need translational ones",
             )
             continue
         r = interface_modes(placements, point, modes)
@@ -335,23 +342,25 @@ def _observes(
     weights: np.ndarray,
     modes: Sequence[str],
     kind: str,
-    problems: list[str],
+    problems: Problems,
 ) -> bool:
     rows = (
         f"rows {[p.row for p in placements]} of {placements[0].source}" if placements else "no rows"
     )
     if not modes:
-        problems.append(
+        problems.add(
+            "",
             f"VP {point.grouping} ({point.name!r}) has no "
-            f"{'response' if kind == 'channel' else 'load'} DoFs in the VP table"
+            f"{'response' if kind == 'channel' else 'load'} DoFs in the VP table",
         )
         return False
     used = int(np.count_nonzero(weights))
     if used < len(modes):
-        problems.append(
+        problems.add(
+            "",
             f"VP {point.grouping} ({point.name!r}) has {len(modes)} DoFs "
             f"{list(modes)} but {used} weighted {kind}s ({rows}); add "
-            f"{kind}s or drop VP DoFs"
+            f"{kind}s or drop VP DoFs",
         )
         return False
     singular, right = np.linalg.svd(np.sqrt(weights)[:, None] * modes_matrix)[1:]
@@ -359,11 +368,12 @@ def _observes(
     if ratio < RANK_TOLERANCE:
         null = right[-1]
         combination = " + ".join(f"{c:.2g} {m}" for c, m in zip(null, modes) if abs(c) > 1e-3)
-        problems.append(
-            f"VP {point.grouping} ({point.name!r}): its {kind}s ({rows}) do "
+        problems.add(
+            f"VP {point.grouping} ({point.name!r})",
+            f"its {kind}s ({rows}) do "
             f"not observe all {len(modes)} DoFs (rank of R < {len(modes)}, "
             f"unobserved: {combination}); add {kind}s at other positions or in "
-            "other directions"
+            "other directions",
         )
         return False
     return True
