@@ -13,6 +13,7 @@ from typing import Any
 
 from pipeline import __version__, warnings_log
 from pipeline.choices import PRECISIONS, SYNTH_NOISE_MODELS
+from pipeline.cli_check import add_check_command
 from pipeline.cli_runtime import PoorFits, Terminated, interrupted, quiet_dask, sigterm_raises
 from pipeline.config import StudyConfig
 from pipeline.errors import OutputWriteError, PipelineError
@@ -396,6 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
         "overrides compute.scheduler",
     )
     run_parser.set_defaults(handler=_run)
+    add_check_command(commands)
     _add_file_commands(commands)
     return parser
 

@@ -222,7 +222,7 @@ def config_from_document(document: Mapping[str, Any], path: Path) -> StudyConfig
     if config is not None:
         _check_study_name(config.study.name, problems)
     if problems:
-        raise ConfigError(problems.text(f"{path}: invalid study config:"))
+        raise ConfigError(problems.text(f"{path}: invalid study config:"), problems)
     object.__setattr__(config, "source", Path(path).resolve())
     object.__setattr__(config, "document", document)
     return typing.cast(StudyConfig, config)

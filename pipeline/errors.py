@@ -7,6 +7,10 @@ arrived, and the fix.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from pipeline.problems import Problem
+
 
 class PipelineError(Exception):
     """Base class of every error raised by the pipeline."""
@@ -33,7 +37,18 @@ class FrequencyMismatchError(PipelineError, ValueError):
 
 
 class ConfigError(PipelineError, ValueError):
-    """A study configuration is invalid; the message lists every problem."""
+    """A study configuration is invalid; the message lists every problem.
+
+    Attributes
+    ----------
+    problems : tuple of Problem
+        Each problem with its key path (``grcfbs check --json`` lists them); empty when
+        the file could not be read or parsed as TOML (the message says why).
+    """
+
+    def __init__(self, message: str, problems: Sequence[Problem] = ()) -> None:
+        super().__init__(message)
+        self.problems = tuple(problems)
 
 
 class IngestError(PipelineError, ValueError):

@@ -450,5 +450,5 @@ def prepare(config: StudyConfig) -> Plan:
     problems = Problems()
     plan = check_study(config, problems)
     if problems or plan is None:
-        raise ConfigError(problems.text(f"{config.source}: invalid study:"))
+        raise ConfigError(problems.text(f"{config.source}: invalid study:"), problems)
     return plan

@@ -223,7 +223,7 @@ def prepare_sweep(config: StudyConfig) -> SweepPlan:
             if problem not in shared:
                 problems.add(_label(sweep.parameter, i, value), str(problem))
     if problems:
-        raise ConfigError(problems.text(f"{config.source}: invalid sweep:"))
+        raise ConfigError(problems.text(f"{config.source}: invalid sweep:"), problems)
     # no problems: every point was planned
     return SweepPlan(config, sweep.parameter, tuple(sweep.values), tuple(cast(list[Plan], plans)))
 

@@ -43,11 +43,11 @@ from pipeline import (
 from pipeline.compare import peaks
 from pipeline.config import NoiseCase, NoiseSection, config_from_document, load_config
 from pipeline.coupling import couple, point_masses
+from pipeline.coupling.thresholds import PathThresholds
 from pipeline.errors import ConfigError
 from pipeline.frf import FRF
 from pipeline.io import formats, read_frf, write_frf
 from pipeline.models.lumped import LumpedBuilder
-from pipeline.noise import engine
 from pipeline.noise.models import MODEL_CLASSES, Proportional
 from pipeline.noise.study import run_noise_study
 from pipeline.report import validation
@@ -149,10 +149,10 @@ def test_the_dummy_method_runs_through_a_study(dummy_method, tmp_path):
 
 
 @pytest.mark.parametrize("path", ["kernel", "arrays"])
-def test_the_dummy_method_runs_in_the_noise_study(dummy_method, monkeypatch, path):
-    if path == "arrays":
-        monkeypatch.setattr(engine, "kernel_problem", lambda problem, trials: None)
+def test_the_dummy_method_runs_in_the_noise_study(dummy_method, path):
     problem = half_car_problem(np.linspace(0.05, 30.0, 120))
+    if path == "arrays":  # the array code, as above the compiled kernel's size
+        problem = dataclasses.replace(problem, thresholds=PathThresholds(kernel_max_dofs=0))
     section = NoiseSection(
         seed=4,
         trials=40,

@@ -15,12 +15,15 @@ Two substructures (A: ``a1``, ``a2``; B: ``b1``) coupled at ``a1 = b1``, on 60 l
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from pipeline.config import NoiseCase, NoiseSection
 from pipeline.coupling import couple
 from pipeline.coupling.assembly import Assembly
+from pipeline.coupling.thresholds import DEFAULT_THRESHOLDS, PathThresholds
 from pipeline.errors import InvalidTrialsWarning
 from pipeline.frf import FRF
 from pipeline.noise import engine
@@ -65,16 +68,14 @@ def _problem(a: np.ndarray, b: np.ndarray) -> NoiseProblem:
 
 
 @pytest.fixture(params=["kernel", "arrays"])
-def path(request, monkeypatch):
+def path(request):
     """Both ways the engine couples a trial: the compiled kernel, and the array code
-    (which the study uses above the kernel's size)."""
-    if request.param == "arrays":
-        monkeypatch.setattr(engine, "kernel_problem", lambda problem, trials: None)
-    return request.param
+    (which the study uses above the kernel's size, here ``kernel_max_dofs = 0``)."""
+    return PathThresholds(kernel_max_dofs=0) if request.param == "arrays" else DEFAULT_THRESHOLDS
 
 
-def _run(problem: NoiseProblem):
-    return run_noise_study(problem, SECTION, [1.0])
+def _run(problem: NoiseProblem, thresholds: PathThresholds):
+    return run_noise_study(dataclasses.replace(problem, thresholds=thresholds), SECTION, [1.0])
 
 
 def test_a_line_with_no_exact_value_is_nan_counted_and_warned(path):
@@ -83,7 +84,7 @@ def test_a_line_with_no_exact_value_is_nan_counted_and_warned(path):
     problem = _problem(a, b)
     assert problem.exact_components()[LINE, 0] == 0.0
     with pytest.warns(InvalidTrialsWarning) as caught:
-        result = _run(problem)
+        result = _run(problem, path)
     assert len(caught) == len(SECTION.methods)
     assert all(
         f"in 200 of 200 trials at 1 line(s) ({FREQUENCY[LINE]:g} Hz" in str(w.message)
@@ -115,7 +116,7 @@ def test_a_nearly_singular_line_is_a_large_finite_statistic_equal_to_the_array_c
     a, b = _mass_spring([2.0, 3.0], 4e4), _mass_spring([5.0], 0.0)
     b[LINE] = -(1 + 1e-6) * a[LINE, :1, :1]
     problem = _problem(a, b)
-    result = _run(problem)  # no InvalidTrialsWarning (error)
+    result = _run(problem, path)  # no InvalidTrialsWarning (error)
     table = noise_table(result)
     assert (table.n_invalid_trials == 0).all()
     stats = result.levels[0]
@@ -133,3 +134,19 @@ def test_a_nearly_singular_line_is_a_large_finite_statistic_equal_to_the_array_c
     np.testing.assert_allclose(
         stats.rel_error_median[:, LINE], np.median(error[..., LINE], axis=-1), rtol=1e-4
     )
+
+
+def test_kernel_max_dofs_chooses_the_array_code(path):
+    """The ``path`` fixture reaches both paths through the problem's thresholds."""
+    a, b = _mass_spring([2.0, 3.0], 4e4), _mass_spring([5.0], 1e3)
+    problem = dataclasses.replace(_problem(a, b), thresholds=path)
+    trials = engine.TrialSet(
+        perturbation(SECTION.cases[0], 0.01, problem.assembly.frfs, [("a1", "b1")]),
+        1,
+        (0, 0),
+        4,
+        SECTION.methods,
+        64.0,
+    )
+    chosen = engine.kernel_problem(problem, trials)
+    assert (chosen is None) == (path.kernel_max_dofs == 0)

@@ -271,13 +271,18 @@ def chunk_statistics(problem: NoiseProblem, task: ChunkTask) -> ChunkStatistics:
 def kernel_problem(problem: NoiseProblem, trials: TrialSet) -> KernelProblem | None:
     """The compiled kernel's problem for these trials, or None for the numpy path.
 
-    The numpy path couples regularised variants and systems larger than
-    ``PathThresholds.kernel_max_dofs`` (:mod:`pipeline.coupling.thresholds`).
+    The numpy path couples regularised variants and systems larger than the problem's
+    ``thresholds.kernel_max_dofs`` (:mod:`pipeline.coupling.thresholds`).
     """
     if trials.variant.regularisation is not None:
         return None
     return KernelProblem.of(
-        problem.assembly, problem.outputs, problem.inputs, problem.component_index(), trials.methods
+        problem.assembly,
+        problem.outputs,
+        problem.inputs,
+        problem.component_index(),
+        trials.methods,
+        thresholds=problem.thresholds,
     )
 
 

@@ -17,6 +17,7 @@ from pipeline.config import NoiseCase, NoiseSection
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.by_method import values_by_method
 from pipeline.coupling.regularise import regularised_values
+from pipeline.coupling.thresholds import DEFAULT_THRESHOLDS, PathThresholds
 from pipeline.frf import FRF
 from pipeline.noise.models import MODEL_CLASSES, NoiseModel, TestRig
 from pipeline.noise.perturbation import Perturbation, placement_masks
@@ -36,11 +37,15 @@ class NoiseProblem:
         Exact receptance of the assembly (m/N) on the same axis.
     components : tuple of (output, input)
         Components with statistics.
+    thresholds : PathThresholds
+        Its ``kernel_max_dofs`` chooses between the compiled kernel and the array code
+        (:mod:`pipeline.coupling.thresholds`).
     """
 
     assembly: Assembly
     exact: FRF
     components: tuple[tuple[str, str], ...]
+    thresholds: PathThresholds = DEFAULT_THRESHOLDS
 
     @property
     def frequency(self) -> np.ndarray:

@@ -109,7 +109,9 @@ def variant_baselines(
         except InvalidOptionError as err:
             problems.add(f"{variant.path}.regularisation", str(err))
     if problems:
-        raise ConfigError(problems.text("noise.variants: cannot run on the clean subsystems:"))
+        raise ConfigError(
+            problems.text("noise.variants: cannot run on the clean subsystems:"), problems
+        )
     return found
 
 
