@@ -1,24 +1,26 @@
 """Analytic modules of a study config: a ``[[substructures]]`` entry -> its model.
 
-``model = "lumped"`` builds a :class:`~pipeline.models.lumped.LumpedModel` from masses,
-springs, dampers, rigid bars and torsional springs; ``"matrices"`` reads M, K (C)
-into a :class:`~pipeline.models.matrices.MatrixModel`; ``"modal"`` makes a
-:class:`~pipeline.models.modal.ModalModel` from the config's table or a CSV; the
-half-car modules come from :mod:`pipeline.models.half_car`.  Every problem is
-appended with its key path (``substructures[1].springs[0]``).
+Each model type (:data:`pipeline.config_models.MODEL_TYPES`, the entry's keys) has its
+builder in :data:`BUILDERS`: ``model = "lumped"`` builds a
+:class:`~pipeline.models.lumped.LumpedModel` from masses, springs, dampers, rigid bars
+and torsional springs; ``"matrices"`` reads M, K (C) into a
+:class:`~pipeline.models.matrices.MatrixModel`; ``"modal"`` makes a
+:class:`~pipeline.models.modal.ModalModel` from the config's table or a CSV; each
+half-car module is built from the study's parameter set by
+:mod:`pipeline.models.half_car`.  Every problem is added with its key path
+(``substructures[1].springs[0]``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import MISSING, Field, fields
+from dataclasses import MISSING, Field, dataclass, fields
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 import scipy.sparse
 
-from pipeline.choices import HALF_CAR_MODULES
 from pipeline.config import (
     Damping,
     HalfCarOptions,
@@ -46,14 +48,35 @@ AUTO_DIRECT_MAX_DOFS = 20_000
 #: multiple of the axis' last line, so its error bound holds over the band.
 AUTO_CUTOFF_FACTOR = 5.0
 
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a model type's builder sees besides its entry.
+
+    Attributes
+    ----------
+    config : StudyConfig
+        The study: paths resolve against its file; its ``[frequency]`` axis.
+    parameters : HalfCarParameters or None
+        The study's parameter set (``[study] parameters``), which the half-car modules
+        take their values from; None when the study names none (or it has a problem,
+        reported under ``study.parameters``).
+    """
+
+    config: StudyConfig
+    parameters: HalfCarParameters | None = None
+
+
+#: ``builder(name, options, context, where, problems) -> module or None`` (None: its
+#: problems were added).
+Builder = Callable[[str, Any, BuildContext, str, Problems], Module | None]
+
 #: The keys only a file source takes (a model entry refuses them).
 FILE_KEYS = ("file", "files", "time", "read", "kind", "units", "resample", "vpt")
 
 
 def source_kind(substructure: Substructure) -> str:
-    """``"half-car"`` (any half-car module), its model type, or ``"file"``."""
-    if substructure.model in HALF_CAR_MODULES:
-        return "half-car"
+    """The entry's model type, or ``"file"`` (files or time data)."""
     return substructure.model or "file"
 
 
@@ -166,7 +189,7 @@ def _lumped_dofs(o: LumpedOptions) -> list[str]:
 
 
 def build_lumped(
-    name: str, o: LumpedOptions, config: StudyConfig, where: str, problems: Problems
+    name: str, o: LumpedOptions, context: BuildContext, where: str, problems: Problems
 ) -> LumpedModel | None:
     """The lumped module of a ``model = "lumped"`` entry."""
     builder = LumpedBuilder(_lumped_dofs(o), name=name)
@@ -296,9 +319,10 @@ def _asymmetric(matrices: Mapping[str, scipy.sparse.csr_array]) -> list[str]:
 
 
 def build_matrices(
-    name: str, o: MatrixOptions, config: StudyConfig, where: str, problems: Problems
+    name: str, o: MatrixOptions, context: BuildContext, where: str, problems: Problems
 ) -> MatrixModel | None:
     """The matrix module of a ``model = "matrices"`` entry (matrices kept sparse)."""
+    config = context.config
     if o.matrices is None:
         problems.add(
             f"{where}.matrices", "missing; give an .npz file or {M = 'M.mtx', K = 'K.mtx'}"
@@ -369,9 +393,10 @@ def _square(
 
 
 def build_modal(
-    name: str, o: ModalOptions, config: StudyConfig, where: str, problems: Problems
+    name: str, o: ModalOptions, context: BuildContext, where: str, problems: Problems
 ) -> ModalModel | None:
     """The modal module of a ``model = "modal"`` entry."""
+    config = context.config
     if o.modes_file is not None:
         if o.frequencies_hz or o.damping_ratios or o.shapes:
             problems.add(
@@ -418,20 +443,24 @@ def build_modal(
     return ModalModel(name, dofs, frequencies, ratios, shapes, flexibility, inertia)
 
 
-def build_half_car(
-    name: str, _: HalfCarOptions, model: str, parameters: HalfCarParameters | None
-) -> LumpedModel | None:
-    """A half-car module from the study's parameter set (None: the set has a problem)."""
-    if parameters is None:
-        return None
-    car = MODULES[model](parameters)
-    return LumpedModel(car.dofs, car.mass, car.damping, car.stiffness, name=name)
+def _half_car(module: str) -> Builder:
+    """The builder of one of the paper's modules, from the study's parameter set."""
+
+    def build(
+        name: str, _: HalfCarOptions, context: BuildContext, where: str, problems: Problems
+    ) -> LumpedModel | None:
+        if context.parameters is None:  # a problem of study.parameters, reported there
+            return None
+        car = MODULES[module](context.parameters)
+        return LumpedModel(car.dofs, car.mass, car.damping, car.stiffness, name=name)
+
+    return build
 
 
-#: How each model type of :data:`pipeline.config_models.MODEL_TYPES` builds its module:
-#: ``builder(name, options, config, where, problems) -> module or None`` (a SEMM entry is
-#: mixed with its measurement instead, :mod:`pipeline.semm.substructure`).
-BUILDERS: dict[str, Callable[..., Module | None]] = {
+#: How each model type of :data:`pipeline.config_models.MODEL_TYPES` builds its module
+#: (a SEMM entry is mixed with its measurement instead, :mod:`pipeline.semm.substructure`).
+BUILDERS: dict[str, Builder] = {
+    **{module: _half_car(module) for module in MODULES},
     "lumped": build_lumped,
     "matrices": build_matrices,
     "modal": build_modal,
@@ -439,19 +468,11 @@ BUILDERS: dict[str, Callable[..., Module | None]] = {
 
 
 def build_module(
-    s: Substructure,
-    config: StudyConfig,
-    parameters: HalfCarParameters | None,
-    where: str,
-    problems: Problems,
+    s: Substructure, context: BuildContext, where: str, problems: Problems
 ) -> Module | None:
-    """The analytic module of a substructure entry, relabelled by its ``rename``."""
+    """The module of an entry with a model type, relabelled by its ``rename``."""
     assert s.model is not None  # an analytic entry names its model type
-    model: Module | None
-    if s.model in HALF_CAR_MODULES:
-        model = build_half_car(s.name, s.options, s.model, parameters)
-    else:
-        model = BUILDERS[s.model](s.name, s.options, config, where, problems)
+    model = BUILDERS[s.model](s.name, s.options, context, where, problems)
     return None if model is None else _relabelled(model, s.rename, where, problems)
 
 

@@ -20,7 +20,14 @@ from pipeline.models.half_car import WHOLE_CAR, HalfCarParameters
 from pipeline.models.matrices import DENSE_MAX_DOFS, MatrixModel
 from pipeline.models.modal import ModalModel
 from pipeline.models.sparse_solve import Factor
-from pipeline.modules import Module, build_module, check_keys, parameter_file, source_kind
+from pipeline.modules import (
+    BuildContext,
+    Module,
+    build_module,
+    check_keys,
+    parameter_file,
+    source_kind,
+)
 from pipeline.problems import Problems
 from pipeline.semm.substructure import SemmParts, semm_parts, semm_substructure
 from pipeline.vpt import PointConsistency
@@ -138,7 +145,7 @@ def study_sources(
             if parts is not None:
                 mixed[i] = parts
         else:
-            model = build_module(s, config, parameters, where, problems)
+            model = build_module(s, BuildContext(config, parameters), where, problems)
             if model is not None:
                 models[i] = model
     analytic = any(source_kind(s) != "file" for s in config.substructures)

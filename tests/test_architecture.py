@@ -308,8 +308,8 @@ def test_the_choice_tables_are_the_implementations():
     assert tuple(SOLVERS) == choices.REFERENCE_METHODS
     assert tuple(MODULES) == choices.HALF_CAR_MODULES
     assert set(ANALYSES) == set(ANALYSIS_SECTIONS)  # every analysis is a config section
-    # every model type is built: by BUILDERS, as a half-car module, or mixed (SEMM)
-    assert set(MODEL_TYPES) == set(BUILDERS) | set(MODULES) | {"semm"}
+    # every model type is built by BUILDERS, or mixed with its measurement (SEMM)
+    assert set(MODEL_TYPES) == set(BUILDERS) | {"semm"}
     assert tuple(MODEL_CLASSES) == choices.NOISE_MODELS
     assert typing.get_args(EvaluationName) == choices.MATRIX_EVALUATIONS
     assert VARIANTS == choices.SEMM_VARIANTS and set(RULES) == set(choices.SEMM_TRUNCATIONS)

@@ -232,7 +232,7 @@ class ChainOptions:
     ground: float = config_parse.documented("N/m from each DoF to the ground", 0.0)
 
 
-def build_chain(name, options, config, where, problems):
+def build_chain(name, options, context, where, problems):
     if options.mass <= 0:
         problems.append(f"{where}.mass: must be > 0 kg, got {options.mass}")
         return None

@@ -29,7 +29,14 @@ from pipeline.errors import PipelineError, SemmConsistencyWarning
 from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure, measured, read_source, source_key
 from pipeline.models.half_car import HalfCarParameters
-from pipeline.modules import Module, build_module, check_keys, module_files, source_kind
+from pipeline.modules import (
+    BuildContext,
+    Module,
+    build_module,
+    check_keys,
+    module_files,
+    source_kind,
+)
 from pipeline.problems import Problems
 from pipeline.semm.consistency import MIN_CHANNELS, ConsistencyResult, channel_consistency
 from pipeline.semm.mixing import Variant, semm
@@ -132,7 +139,7 @@ def _numerical(
         check_keys(entry, where, found)
     if found:
         return None
-    module = build_module(entry, config, parameters, where, problems)
+    module = build_module(entry, BuildContext(config, parameters), where, problems)
     files = module_files(entry, config)
     return None if module is None else (module, files)
 
