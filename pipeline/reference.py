@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 import scipy.linalg
 
-from pipeline.errors import DimensionError
+from pipeline.errors import InvalidOptionError
 from pipeline.frf import FRF, frozen
 from pipeline.models.assembled import AssembledModel
 from pipeline.models.lumped import LumpedModel
@@ -99,7 +99,7 @@ def _truncate(n_modes: int | None, available: int) -> int:
     if n_modes is None:
         return available
     if not 1 <= n_modes <= available:
-        raise DimensionError(f"n_modes must be between 1 and {available}, got {n_modes}")
+        raise InvalidOptionError(f"n_modes must be between 1 and {available}, got {n_modes}")
     return n_modes
 
 
@@ -224,7 +224,7 @@ def _sparse_direct(
 ) -> FRF:
     """A sparse assembly's receptance at its ``dofs`` by its own evaluation path."""
     if method != "direct":
-        raise DimensionError(
+        raise InvalidOptionError(
             f"reference method {method!r} needs a dense assembly; a sparse "
             "one (a large matrix model) is solved by 'direct' only"
         )

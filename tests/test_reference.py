@@ -10,7 +10,7 @@ import scipy.sparse
 
 from pipeline import reference
 from pipeline.compare import peaks, relative_error
-from pipeline.errors import ConfigError, DimensionError
+from pipeline.errors import ConfigError, DimensionError, InvalidOptionError
 from pipeline.models import half_car
 from pipeline.models.assembled import assemble
 from pipeline.models.matrices import MatrixModel
@@ -58,7 +58,7 @@ def test_truncation_drops_the_hop_modes(car_and_direct, axis):
     low = axis < 0.5
     assert relative_error(truncated, direct)[:, 2, 2].max() > 0.5
     assert relative_error(truncated, direct)[low, 0, 0].max() < 0.05
-    with pytest.raises(DimensionError, match="n_modes must be between 1 and 4"):
+    with pytest.raises(InvalidOptionError, match="n_modes must be between 1 and 4"):
         reference.modal_real(car, axis, n_modes=5)
 
 

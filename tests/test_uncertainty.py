@@ -9,7 +9,7 @@ import pytest
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.methods import couple
 from pipeline.coupling.regularise import Regularisation, regularised_values
-from pipeline.errors import DimensionError, IngestError, UnknownDofError
+from pipeline.errors import DimensionError, IngestError, InvalidOptionError, UnknownDofError
 from pipeline.frf import FRF
 from pipeline.models.half_car import body, car, suspension
 from pipeline.uncertainty.bands import confidence_bands, inside_ellipse
@@ -303,9 +303,9 @@ def test_shares_sum_to_one_and_equal_one_entry_at_a_time_propagation(half_car):
     assert runs["share"].is_monotonic_decreasing
     with pytest.raises(UnknownDofError, match="not \\(output, input\\) pairs"):
         repeat_ranking(coupled.frf, measured, sensitivity, entries=[("u9", "u1")])
-    with pytest.raises(DimensionError, match="by must be 'entry' or 'run'"):
+    with pytest.raises(InvalidOptionError, match=r"by must be one of \['entry', 'run'\]"):
         repeat_ranking(coupled.frf, measured, sensitivity, by="column")
-    with pytest.raises(DimensionError, match="holds no line"):
+    with pytest.raises(InvalidOptionError, match="holds no line"):
         repeat_ranking(coupled.frf, measured, sensitivity, band=(50.0, 60.0))
 
 
@@ -352,7 +352,7 @@ def test_automatic_regularisation_finds_the_truncation_of_close_interface_sensor
 
 
 def test_automatic_regularisation_rejects_unknown_rules(half_car):
-    with pytest.raises(DimensionError, match="rule 'discrepancy' or 'upre'"):
+    with pytest.raises(InvalidOptionError, match="rule 'discrepancy' or 'upre'"):
         automatic_values(_relative(half_car, 0.01), INTERFACES, DOFS, DOFS, rule="gcv")
 
 

@@ -18,7 +18,8 @@ from typing import Literal, cast
 import numpy as np
 import pandas as pd
 
-from pipeline.errors import DimensionError, UnknownDofError
+from pipeline.choices import RANKING_UNITS
+from pipeline.errors import InvalidOptionError, UnknownDofError
 from pipeline.frf import FRF
 from pipeline.uncertainty.estimate import MeasuredFRF
 from pipeline.uncertainty.propagate import Sensitivity, contributions
@@ -72,8 +73,10 @@ def repeat_ranking(
         over the band's lines and the requested entries; the column sums to 1) and
         ``cumulative``.
     """
-    if by not in ("entry", "run"):
-        raise DimensionError(f"repeat_ranking: by must be 'entry' or 'run', got {by!r}")
+    if by not in RANKING_UNITS:
+        raise InvalidOptionError(
+            f"repeat_ranking: by must be one of {list(RANKING_UNITS)}, got {by!r}"
+        )
     rows, cols = _entry_positions(result, entries)
     lines = _band_lines(result.frequency, band)
     records = []
@@ -120,7 +123,7 @@ def _band_lines(frequency: np.ndarray, band: tuple[float, float] | None) -> np.n
         return np.arange(frequency.size)
     lines = np.flatnonzero((frequency >= band[0]) & (frequency <= band[1]))
     if lines.size == 0:
-        raise DimensionError(
+        raise InvalidOptionError(
             f"repeat_ranking: band {band} Hz holds no line of "
             f"{frequency[0]:g}..{frequency[-1]:g} Hz"
         )

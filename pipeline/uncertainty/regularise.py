@@ -43,7 +43,7 @@ import numpy as np
 from pipeline.coupling.assembly import Assembly
 from pipeline.coupling.kernels import SignedSelection, gather
 from pipeline.coupling.regularise import interface_matrix, solve_interface
-from pipeline.errors import DimensionError
+from pipeline.errors import InvalidOptionError
 from pipeline.uncertainty.estimate import MeasuredFRF
 
 Rule = Literal["discrepancy", "upre"]
@@ -130,11 +130,11 @@ def automatic_values(
 
     Raises
     ------
-    DimensionError
+    InvalidOptionError
         An unknown method or rule, or ``tau <= 0``.
     """
     if method not in ("tikhonov", "tsvd") or rule not in ("discrepancy", "upre") or not tau > 0:
-        raise DimensionError(
+        raise InvalidOptionError(
             f"automatic regularisation: method must be 'tikhonov' or 'tsvd', rule "
             f"'discrepancy' or 'upre', tau > 0; got method={method!r}, "
             f"rule={rule!r}, tau={tau!r}"
