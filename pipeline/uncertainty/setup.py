@@ -42,7 +42,9 @@ from pipeline.measured import MeasuredSubstructure, measured, read_source
 from pipeline.noise.models import TestRig
 from pipeline.problems import Problems
 from pipeline.uncertainty.estimate import MeasuredFRF, from_coherence, from_repeats, from_std
+from pipeline.uncertainty.propagate import transform_measured
 from pipeline.uncertainty.tables import measured_from_table
+from pipeline.vpt.substructure import VirtualPointSubstructure
 
 #: The keys of ``uncertainty`` each source uses, besides ``source``.
 SOURCE_KEYS = {
@@ -274,6 +276,23 @@ def _estimate(
         return None
     if given.source == "test-rig":
         return _rig(given, model, frequency, where, problems)
+    if isinstance(model, VirtualPointSubstructure):
+        assert model.measured is not None  # a study's VP substructure keeps its measurement
+        channels = _measured(substructure, model.measured, config, where, problems)
+        return None if channels is None else through_virtual_points(channels, model)
+    return _measured(substructure, model, config, where, problems)
+
+
+def _measured(
+    substructure: Substructure,
+    model: object,
+    config: StudyConfig,
+    where: str,
+    problems: Problems,
+) -> MeasuredFRF | None:
+    """The uncertainty of a measured file by the entry's source (not the test rig)."""
+    given = substructure.uncertainty
+    assert given is not None  # called for an entry with an uncertainty
     if not isinstance(model, MeasuredSubstructure):
         problems.add(
             f"{where}.source",
@@ -303,6 +322,27 @@ def _estimate(
     except (PipelineError, ValueError) as err:
         problems.add(where, f"{model.source.name}: {err}")
         return None
+
+
+def through_virtual_points(channels: MeasuredFRF, model: VirtualPointSubstructure) -> MeasuredFRF:
+    """The uncertainty of a VP substructure: its channels' and impacts' (``channels``, as
+    measured) mapped through ``t_u Y t_f^T``, exact to first order for a linear map."""
+    transform = model.transformation
+    assert transform is not None  # a study's VP substructure keeps its transformation
+    frf = channels.frf
+    left = _acting_on(transform.t_u, transform.source_outputs, frf.outputs)
+    right = _acting_on(transform.t_f, transform.source_inputs, frf.inputs).T
+    mapped, _ = transform_measured(
+        channels, left, right, outputs=model.receptance.outputs, inputs=model.receptance.inputs
+    )
+    return MeasuredFRF(model.receptance, mapped.uncertainty)
+
+
+def _acting_on(t: np.ndarray, order: Sequence[str], labels: Sequence[str]) -> np.ndarray:
+    """``t`` (its columns in ``order``) with one column per label, in ``labels``' order."""
+    full = np.zeros((t.shape[0], len(labels)), dtype=t.dtype)
+    full[:, [list(labels).index(label) for label in order]] = t
+    return full
 
 
 def _check_section(

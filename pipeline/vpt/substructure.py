@@ -33,7 +33,15 @@ from pipeline.measured import MeasuredSubstructure
 from pipeline.noise.checks import check_test_rig
 from pipeline.problems import Problems
 from pipeline.registry import LM_FBS
-from pipeline.vpt import Geometry, PointConsistency, load_geometry, transform_with
+from pipeline.vpt import (
+    Geometry,
+    PointConsistency,
+    Transformation,
+    check_consistency,
+    consistency,
+    load_geometry,
+    transformation,
+)
 from pipeline.vpt.layout import (
     MAX_SUBSETS,
     LayoutPlan,
@@ -53,9 +61,17 @@ class VirtualPointSubstructure(MeasuredSubstructure):
     ----------
     layout : LayoutPlan or None
         Its ``vpt.layout_check``, None without one.
+    measured : MeasuredSubstructure or None
+        The channels and impacts as measured (on the study's axis), before the
+        transformation: its uncertainty is estimated there and mapped through it.
+    transformation : Transformation or None
+        ``receptance = t_u Y t_f^T`` of ``measured``'s receptance ``Y``, rows and columns in
+        ``receptance``'s order.
     """
 
     layout: LayoutPlan | None = None
+    measured: MeasuredSubstructure | None = None
+    transformation: Transformation | None = None
 
 
 def _table(name: str, config: StudyConfig, key: str, problems: Problems) -> Path:
@@ -120,15 +136,22 @@ def to_virtual_points(
             extra_columns=section.extra_columns,
             node_offset=section.node_offset,
         )
-        frf, consistency = transform_with(
+        transform = transformation(
             substructure.receptance,
             geometry,
             weights=section.weights,
             pass_through=section.pass_through,
+        )
+        rated = consistency(
+            substructure.receptance,
+            transform,
             limit=section.outlier_limit,
             floor=section.misfit_floor,
-            threshold=section.threshold or None,
         )
+        check_consistency(
+            rated, threshold=section.threshold or None, source=substructure.receptance.name
+        )
+        frf = transform.apply(substructure.receptance)
     except PipelineError as err:
         problems.add(where, str(err))
         return None
@@ -147,8 +170,8 @@ def to_virtual_points(
         *(points if isinstance(points, list) else [points]),
     )
     return VirtualPointSubstructure(
-        substructure.name, renamed, substructure.source, sources, layout
-    ), consistency
+        substructure.name, renamed, substructure.source, sources, layout, substructure, transform
+    ), rated
 
 
 def _check_numbers(section: VirtualPoints, where: str, problems: Problems) -> None:
