@@ -14,7 +14,8 @@ from __future__ import annotations
 
 #: Exact solutions of an analytic reference assembly (:data:`pipeline.reference.SOLVERS`).
 REFERENCE_METHODS: tuple[str, ...] = ("direct", "determinant", "modal-complex", "modal-real")
-#: ``[reference] model``: the paper's whole car, or the primal assembly of the substructures.
+#: ``[reference] model``: the paper's whole car, or the primal assembly of the substructures
+#: (:data:`pipeline.plan_reference.REFERENCE_MODELS`).
 REFERENCE_MODELS: tuple[str, ...] = ("half-car", "assembled")
 #: The paper's analytic modules (:data:`pipeline.models.half_car.MODULES`).
 HALF_CAR_MODULES: tuple[str, ...] = (

@@ -22,7 +22,6 @@ from collections.abc import Sequence
 from pipeline.config import StudyConfig
 from pipeline.frf import FRF
 from pipeline.measured import MeasuredSubstructure
-from pipeline.models.half_car import WHOLE_CAR
 from pipeline.models.lumped import LumpedModel
 from pipeline.models.matrices import MatrixModel
 from pipeline.models.modal import ModalModel
@@ -108,13 +107,6 @@ def check_removal(config: StudyConfig, built: Sequence[Source], problems: Proble
                 "out (pipeline.uncertainty.propagate.decouple_measured propagates "
                 "through decoupling)",
             )
-    if config.reference is not None and config.reference.model == WHOLE_CAR:
-        problems.add(
-            "reference.model",
-            f"{WHOLE_CAR!r} is the whole car, and the study removes "
-            f"substructures[{removed[0]}] from it; give reference.file (what "
-            "remains, measured or modelled)",
-        )
     if config.noise is not None:
         problems.add(
             "noise",

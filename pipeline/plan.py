@@ -28,13 +28,15 @@ from pipeline.decoupling import check_removal, removed_names
 from pipeline.errors import ConfigError
 from pipeline.measured import MeasuredSubstructure
 from pipeline.models.assembled import AssembledModel, retained_labels
-from pipeline.models.half_car import DUMMY_MASS_DOFS, WHOLE_CAR, HalfCarParameters
+from pipeline.models.half_car import DUMMY_MASS_DOFS, HalfCarParameters
 from pipeline.models.matrices import MatrixModel
 from pipeline.models.memory import memory_problem
 from pipeline.modules import given_keys, module_files
 from pipeline.noise.checks import check_noise
 from pipeline.plan_reference import (
+    REFERENCE_MODELS,
     analytic_reference,
+    exact_has_bushings,
     measured_reference,
     reference_on_dofs,
     reference_problems,
@@ -353,8 +355,8 @@ def _plan(config: StudyConfig, problems: Problems) -> Plan | None:
     dofs = coupled_dofs(config, built)
     if keys_ok and section is not None and section.model is not None:
         truth = analytic_reference(config, built, parameters, dofs, problems)
-    if truth is not None and section is not None and section.model == WHOLE_CAR:
-        dofs = truth.dofs
+    if truth is not None and section is not None and section.model is not None:
+        dofs = truth.dofs if REFERENCE_MODELS[section.model].own_dofs else dofs
     if reference is not None:
         assert section is not None  # a measured reference is a [reference] section's
         reference = reference_on_dofs(reference, section, dofs, problems)
@@ -376,7 +378,6 @@ def _plan(config: StudyConfig, problems: Problems) -> Plan | None:
     )
     m_d = parameters.m_d if parameters is not None else 0.0
     if frequency.size:
-        half_car = config.reference is not None and config.reference.model == WHOLE_CAR
         problems += check_noise(
             config.noise,
             substructures=[s.name for s in config.substructures],
@@ -385,7 +386,7 @@ def _plan(config: StudyConfig, problems: Problems) -> Plan | None:
             components=components,
             dummy_mass=m_d,
             bushings=bool(config.coupling.compliance),
-            exact_has_bushings=not half_car,
+            exact_has_bushings=exact_has_bushings(config.reference),
         )
     problems += check_compute(config.compute)
     dummy = tuple(

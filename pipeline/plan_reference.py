@@ -10,6 +10,8 @@ them, on the coupled result's DoFs).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
@@ -218,6 +220,76 @@ def measured_reference(
     return reference
 
 
+def _whole_car(
+    config: StudyConfig,
+    built: list[Source],
+    parameters: HalfCarParameters | None,
+    dofs: tuple[str, ...],
+    problems: Problems,
+) -> AssembledModel | None:
+    """The paper's whole car from the study's parameter set, without the dummy mass."""
+    if parameters is None:  # a problem of study.parameters, reported there
+        return None
+    car = MODULES[WHOLE_CAR](parameters.with_dummy_mass(0.0))
+    return AssembledModel(car, car.dofs)
+
+
+def _assembly_of_the_modules(
+    config: StudyConfig,
+    built: list[Source],
+    parameters: HalfCarParameters | None,
+    dofs: tuple[str, ...],
+    problems: Problems,
+) -> AssembledModel | None:
+    assert config.reference is not None  # built for a [reference] section
+    return _assembled(config, config.reference, built, dofs, problems)
+
+
+@dataclass(frozen=True)
+class ReferenceModel:
+    """An analytic ``[reference] model``: how it is built and what it is.
+
+    Attributes
+    ----------
+    build : callable
+        ``build(config, built, parameters, dofs, problems) -> AssembledModel or None``.
+    own_dofs : bool
+        The coupled results are compared on its DoFs, which it defines (the whole car's),
+        instead of on the coupled result's.
+    bushings : bool
+        Its exact curve includes the study's bushings (as elements).
+    removal : str or None
+        Why it cannot validate a study that removes a substructure (None: it subtracts
+        the removed ones); ``{removed}`` names the first.
+    """
+
+    build: Callable[..., AssembledModel | None]
+    own_dofs: bool
+    bushings: bool
+    removal: str | None = None
+
+
+#: Every analytic ``[reference] model`` (:data:`pipeline.choices.REFERENCE_MODELS`).
+REFERENCE_MODELS: dict[str, ReferenceModel] = {
+    WHOLE_CAR: ReferenceModel(
+        _whole_car,
+        own_dofs=True,
+        bushings=False,
+        removal="is the whole car, and the study removes {removed} from it; give "
+        "reference.file (what remains, measured or modelled)",
+    ),
+    "assembled": ReferenceModel(_assembly_of_the_modules, own_dofs=False, bushings=True),
+}
+
+
+def exact_has_bushings(section: ReferenceSection | None) -> bool:
+    """Whether the study's exact curve includes its bushings: the noise-free coupling (no
+    analytic reference) or an analytic reference that has them as elements."""
+    if section is None or section.model is None:
+        return True
+    return REFERENCE_MODELS[section.model].bushings
+
+
 def analytic_reference(
     config: StudyConfig,
     built: list[Source],
@@ -225,19 +297,22 @@ def analytic_reference(
     dofs: tuple[str, ...],
     problems: Problems,
 ) -> AssembledModel | None:
-    """The half-car or the assembled reference, its methods checked."""
+    """The analytic reference the section names (:data:`REFERENCE_MODELS`), its methods
+    checked."""
     section = config.reference
-    assert section is not None  # check_study plans a reference only when one is given
-    truth: AssembledModel | None
-    if section.model == WHOLE_CAR:
-        if parameters is None:
-            return None
-        car = MODULES[WHOLE_CAR](parameters.with_dummy_mass(0.0))
-        truth = AssembledModel(car, car.dofs)
-    else:
-        truth = _assembled(config, section, built, dofs, problems)
+    assert section is not None and section.model is not None  # an analytic reference
+    model = REFERENCE_MODELS[section.model]
+    removed = removed_names(config)
+    if removed and model.removal is not None:
+        first = next(i for i, s in enumerate(config.substructures) if s.remove)
+        problems.add(
+            "reference.model",
+            f"{section.model!r} " + model.removal.format(removed=f"substructures[{first}]"),
+        )
+        return None
+    truth = model.build(config, built, parameters, dofs, problems)
     if truth is not None:
-        _check_methods(section, truth, bool(removed_names(config)), problems)
+        _check_methods(section, truth, bool(removed), problems)
     return truth
 
 

@@ -301,11 +301,13 @@ def test_the_choice_tables_are_the_implementations():
     from pipeline.models.matrices import EvaluationName
     from pipeline.modules import BUILDERS
     from pipeline.noise.models import MODEL_CLASSES
+    from pipeline.plan_reference import REFERENCE_MODELS
     from pipeline.reference import SOLVERS
     from pipeline.semm import VARIANTS
     from pipeline.semm.truncation import RULES
 
     assert tuple(SOLVERS) == choices.REFERENCE_METHODS
+    assert tuple(REFERENCE_MODELS) == choices.REFERENCE_MODELS
     assert tuple(MODULES) == choices.HALF_CAR_MODULES
     assert set(ANALYSES) == set(ANALYSIS_SECTIONS)  # every analysis is a config section
     # every model type is built by BUILDERS, or mixed with its measurement (SEMM)
