@@ -30,6 +30,8 @@ from pipeline.modules import (
 )
 from pipeline.problems import Problems
 from pipeline.semm.substructure import SemmParts, semm_parts, semm_substructure
+from pipeline.uncertainty.estimate import MeasuredFRF
+from pipeline.uncertainty.setup import estimate_source
 from pipeline.vpt import PointConsistency
 from pipeline.vpt.substructure import to_virtual_points
 
@@ -175,8 +177,16 @@ def study_sources(
                 problems,
             )
             if sub is not None and s.vpt is not None:
+                channels = estimate_source(
+                    s, sub, config, frequency, f"substructures[{i}].uncertainty", problems
+                )
                 sub, consistency[s.name] = to_virtual_points(
-                    sub, s.vpt, config, f"substructures[{i}].vpt", problems
+                    sub,
+                    s.vpt,
+                    config,
+                    f"substructures[{i}].vpt",
+                    problems,
+                    channels if isinstance(channels, MeasuredFRF) else None,
                 ) or (None, ())
             if sub is not None:
                 placed[i] = sub

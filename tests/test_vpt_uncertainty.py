@@ -53,7 +53,7 @@ def study(tmp_path_factory) -> Path:
 def _expected_variance(channels_variance: np.ndarray, vp: VirtualPointSubstructure):
     transform = vp.transformation
     assert transform is not None and vp.measured is not None
-    frf = vp.measured.receptance
+    frf = vp.measured.frf
     rows = [frf.outputs.index(label) for label in transform.source_outputs]
     cols = [frf.inputs.index(label) for label in transform.source_inputs]
     var = channels_variance[:, rows][:, :, cols]
@@ -74,7 +74,8 @@ def test_the_vp_uncertainty_is_the_channels_mapped_through_the_transformation(st
     estimate = plan.uncertainty.estimates[0]
     # the propagated estimate is on the placed VP receptance itself
     np.testing.assert_array_equal(estimate.frf.values, vp.receptance.values)
-    channels = from_coherence(vp.measured.receptance, 12, overlap=0.5)
+    channels = from_coherence(vp.measured.frf, 12, overlap=0.5)
+    np.testing.assert_array_equal(channels.uncertainty.variance, vp.measured.uncertainty.variance)
     expected = _expected_variance(channels.uncertainty.variance, vp)
     np.testing.assert_allclose(estimate.uncertainty.variance, expected, rtol=1e-9, atol=0.0)
     assert expected.max() > 0
@@ -91,3 +92,24 @@ def test_a_study_couples_the_vp_uncertainty(study, tmp_path):
     # (Rayleigh: sqrt(ln 2) = 0.83)
     error = np.abs(result.coupled["lm-fbs"].values - result.references["direct"].values)
     assert 0.65 < float(np.median(error / coupled.uncertainty.std)) < 1.05
+
+
+def test_the_outlier_test_judges_each_row_against_the_measured_noise(study):
+    """With the uncertainty each VP's residual is compared with the noise it should have
+    (a finite noise ratio, below the limit on this noise-only data); without it, not."""
+    with_noise = prepare(load_config(study)).virtual_points["body"]
+    plain = study.with_name("plain.toml")
+    plain.write_text(
+        study.read_text().replace(
+            'uncertainty = { source = "coherence", averages = 12, overlap = 0.5 }\n', ""
+        )
+    )
+    without = prepare(load_config(plain)).virtual_points["body"]
+    for point, bare in zip(with_noise, without):
+        for check, unchecked in (
+            (point.sensor_check, bare.sensor_check),
+            (point.impact_check, bare.impact_check),
+        ):
+            assert 0 < check.point_noise_ratio < check.limit
+            assert np.isnan(unchecked.point_noise_ratio)
+        assert not point.flagged_channels and not point.flagged_impacts

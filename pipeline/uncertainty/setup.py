@@ -267,6 +267,26 @@ def _estimate(
     where: str,
     problems: Problems,
 ) -> Estimate:
+    if substructure.uncertainty is None:
+        return None
+    if isinstance(model, VirtualPointSubstructure):  # estimated on its channels when read
+        return None if model.measured is None else through_virtual_points(model.measured, model)
+    return estimate_source(substructure, model, config, frequency, where, problems)
+
+
+def estimate_source(
+    substructure: Substructure,
+    model: object,
+    config: StudyConfig,
+    frequency: np.ndarray,
+    where: str,
+    problems: Problems,
+) -> Estimate:
+    """One substructure's uncertainty by its entry's ``uncertainty`` (at ``where``): a
+    file's estimate, or the test rig that will measure an analytic model.
+
+    Returns None when there were problems (added with key paths) or no uncertainty.
+    """
     given = substructure.uncertainty
     if given is None:
         return None
@@ -276,10 +296,6 @@ def _estimate(
         return None
     if given.source == "test-rig":
         return _rig(given, model, frequency, where, problems)
-    if isinstance(model, VirtualPointSubstructure):
-        assert model.measured is not None  # a study's VP substructure keeps its measurement
-        channels = _measured(substructure, model.measured, config, where, problems)
-        return None if channels is None else through_virtual_points(channels, model)
     return _measured(substructure, model, config, where, problems)
 
 

@@ -33,6 +33,7 @@ from pipeline.measured import MeasuredSubstructure
 from pipeline.noise.checks import check_test_rig
 from pipeline.problems import Problems
 from pipeline.registry import LM_FBS
+from pipeline.uncertainty.estimate import MeasuredFRF
 from pipeline.vpt import (
     Geometry,
     PointConsistency,
@@ -61,17 +62,16 @@ class VirtualPointSubstructure(MeasuredSubstructure):
     ----------
     layout : LayoutPlan or None
         Its ``vpt.layout_check``, None without one.
-    measured : MeasuredSubstructure or None
-        The channels and impacts as measured (on the study's axis), before the
-        transformation: its uncertainty is estimated there and mapped through it.
     transformation : Transformation or None
-        ``receptance = t_u Y t_f^T`` of ``measured``'s receptance ``Y``, rows and columns in
-        ``receptance``'s order.
+        ``receptance = t_u Y t_f^T`` of the channels and impacts as measured, ``Y``.
+    measured : MeasuredFRF or None
+        ``Y`` with its measured uncertainty, when the entry has one (the outlier test
+        judged each row against it; :mod:`pipeline.uncertainty.setup` maps it to the VPs).
     """
 
     layout: LayoutPlan | None = None
-    measured: MeasuredSubstructure | None = None
     transformation: Transformation | None = None
+    measured: MeasuredFRF | None = None
 
 
 def _table(name: str, config: StudyConfig, key: str, problems: Problems) -> Path:
@@ -88,6 +88,7 @@ def to_virtual_points(
     config: StudyConfig,
     where: str,
     problems: Problems,
+    measured: MeasuredFRF | None = None,
 ) -> tuple[MeasuredSubstructure, tuple[PointConsistency, ...]] | None:
     """A measured substructure transformed to its virtual points, with their consistency.
 
@@ -103,6 +104,9 @@ def to_virtual_points(
         Key path of ``section`` (``substructures[0].vpt``).
     problems : Problems
         Appended to, each with its key path.
+    measured : MeasuredFRF, optional
+        ``substructure``'s receptance with its measured uncertainty: the outlier test
+        judges each row against it, and the result keeps it.
 
     Returns
     -------
@@ -147,6 +151,7 @@ def to_virtual_points(
             transform,
             limit=section.outlier_limit,
             floor=section.misfit_floor,
+            variance=None if measured is None else measured.uncertainty.variance,
         )
         check_consistency(
             rated, threshold=section.threshold or None, source=substructure.receptance.name
@@ -170,7 +175,7 @@ def to_virtual_points(
         *(points if isinstance(points, list) else [points]),
     )
     return VirtualPointSubstructure(
-        substructure.name, renamed, substructure.source, sources, layout, substructure, transform
+        substructure.name, renamed, substructure.source, sources, layout, transform, measured
     ), rated
 
 
