@@ -3,7 +3,14 @@
 The generic half of the config layer: :func:`parse` walks a dataclass's fields and
 their hints (dataclasses, ``Literal``, tuples, tables, unions, scalars), so adding a
 key to the schema (:mod:`pipeline.config`) means adding a field.  Every problem is
-appended with its key path instead of raised, so a file's problems come together.
+added with its key path (:class:`pipeline.problems.Problem`) instead of raised, so a
+file's problems come together.
+
+Two kinds of field take keys from tables: a :class:`KeysOf` field takes the rest of
+its table as the dataclass another field names (a substructure's model type), and a
+:class:`SectionsOf` field holds the optional sections a table lists (the analyses
+after coupling).  Both look their tables up whenever a config is parsed, like
+:class:`OneOf`.
 """
 
 from __future__ import annotations
