@@ -356,7 +356,8 @@ def _plan(config: StudyConfig, problems: Problems) -> Plan | None:
     if keys_ok and section is not None and section.model is not None:
         truth = analytic_reference(config, built, parameters, dofs, problems)
     if truth is not None and section is not None and section.model is not None:
-        dofs = truth.dofs if REFERENCE_MODELS[section.model].own_dofs else dofs
+        if REFERENCE_MODELS[section.model].own_dofs:  # the whole car defines its DoFs
+            dofs = truth.dofs
     if reference is not None:
         assert section is not None  # a measured reference is a [reference] section's
         reference = reference_on_dofs(reference, section, dofs, problems)

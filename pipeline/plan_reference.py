@@ -18,7 +18,7 @@ import numpy as np
 
 from pipeline.config import FileSource, ReferenceSection
 from pipeline.coupling import Bushing
-from pipeline.decoupling import removed_names, subtracted
+from pipeline.decoupling import subtracted
 from pipeline.measured import (
     MeasuredSubstructure,
     measured,
@@ -81,13 +81,15 @@ def reference_problems(section: ReferenceSection) -> Problems:
 
 def _assembled(
     config: StudyConfig,
-    section: ReferenceSection,
     built: list[Source],
+    parameters: HalfCarParameters | None,
     dofs: tuple[str, ...],
     problems: Problems,
 ) -> AssembledModel | None:
     """The primal assembly of the analytic substructures, removed ones subtracted, on
     the coupled result's ``dofs``."""
+    section = config.reference
+    assert section is not None  # built for a [reference] section
     files = [
         f"substructures[{i}] ({s.name!r})"
         for i, s in enumerate(config.substructures)
@@ -234,17 +236,6 @@ def _whole_car(
     return AssembledModel(car, car.dofs)
 
 
-def _assembly_of_the_modules(
-    config: StudyConfig,
-    built: list[Source],
-    parameters: HalfCarParameters | None,
-    dofs: tuple[str, ...],
-    problems: Problems,
-) -> AssembledModel | None:
-    assert config.reference is not None  # built for a [reference] section
-    return _assembled(config, config.reference, built, dofs, problems)
-
-
 @dataclass(frozen=True)
 class ReferenceModel:
     """An analytic ``[reference] model``: how it is built and what it is.
@@ -278,7 +269,7 @@ REFERENCE_MODELS: dict[str, ReferenceModel] = {
         removal="is the whole car, and the study removes {removed} from it; give "
         "reference.file (what remains, measured or modelled)",
     ),
-    "assembled": ReferenceModel(_assembly_of_the_modules, own_dofs=False, bushings=True),
+    "assembled": ReferenceModel(_assembled, own_dofs=False, bushings=True),
 }
 
 
@@ -302,12 +293,11 @@ def analytic_reference(
     section = config.reference
     assert section is not None and section.model is not None  # an analytic reference
     model = REFERENCE_MODELS[section.model]
-    removed = removed_names(config)
+    removed = [i for i, s in enumerate(config.substructures) if s.remove]
     if removed and model.removal is not None:
-        first = next(i for i, s in enumerate(config.substructures) if s.remove)
         problems.add(
             "reference.model",
-            f"{section.model!r} " + model.removal.format(removed=f"substructures[{first}]"),
+            f"{section.model!r} " + model.removal.format(removed=f"substructures[{removed[0]}]"),
         )
         return None
     truth = model.build(config, built, parameters, dofs, problems)

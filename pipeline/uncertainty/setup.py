@@ -259,21 +259,6 @@ def _given_std(
     return from_std(receptance, in_receptance)
 
 
-def _estimate(
-    substructure: Substructure,
-    model: object,
-    config: StudyConfig,
-    frequency: np.ndarray,
-    where: str,
-    problems: Problems,
-) -> Estimate:
-    if substructure.uncertainty is None:
-        return None
-    if isinstance(model, VirtualPointSubstructure):  # estimated on its channels when read
-        return None if model.measured is None else through_virtual_points(model.measured, model)
-    return estimate_source(substructure, model, config, frequency, where, problems)
-
-
 def estimate_source(
     substructure: Substructure,
     model: object,
@@ -283,13 +268,17 @@ def estimate_source(
     problems: Problems,
 ) -> Estimate:
     """One substructure's uncertainty by its entry's ``uncertainty`` (at ``where``): a
-    file's estimate, or the test rig that will measure an analytic model.
+    file's estimate, or the test rig that will measure an analytic model.  A VP
+    substructure's was estimated on its channels and impacts when they were read
+    (``model.measured``); it is mapped to the VPs.
 
     Returns None when there were problems (added with key paths) or no uncertainty.
     """
     given = substructure.uncertainty
     if given is None:
         return None
+    if isinstance(model, VirtualPointSubstructure):
+        return None if model.measured is None else through_virtual_points(model.measured, model)
     with problems.scoped() as found:
         _check_keys(given, where, found)
     if found:
@@ -439,7 +428,7 @@ def plan_uncertainty(
     with problems.scoped() as found:
         _check_coupling(config, dummy_mass, found)
         estimates = tuple(
-            _estimate(s, model, config, frequency, f"substructures[{i}].uncertainty", found)
+            estimate_source(s, model, config, frequency, f"substructures[{i}].uncertainty", found)
             for i, (s, model) in enumerate(zip(config.substructures, built))
         )
         rigs = [i for i, e in enumerate(estimates) if isinstance(e, RigSource)]
